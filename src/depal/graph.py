@@ -1,0 +1,123 @@
+"""The dependency graph G of DESIGN §6.2: which boxes must go before which.
+
+An edge ``(b1, b2)`` says b2 blocks b1: b2 *rests on* b1 (its bottom within 1 cm of
+b1's top, footprints overlapping) or b2 *occludes* b1 (b2 wholly in front of b1, nearer
+the robot along x, their y–z projections overlapping). ``T(b)``, the boxes reachable
+from b, is what has to be cleared to free b. :func:`build_graph` finds the edges by
+spatial hashing (linear in n plus the edges); :func:`build_graph_naive` tries every
+pair and is the reference the fast one is tested and benchmarked against.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import networkx as nx
+import numpy as np
+
+from depal.geometry import OVERLAP_MIN, STACK_GAP, extents, grid_pairs, interval_overlap
+
+if TYPE_CHECKING:
+    from depal.models import Box
+
+__all__ = ["OCCLUSION", "REST", "DependencyGraph", "build_graph", "build_graph_naive"]
+
+REST = "rest"
+"""Edge kind: the head box rests on the tail box."""
+OCCLUSION = "occlusion"
+"""Edge kind: the head box is wholly in front of the tail box, covering part of its face."""
+
+
+class DependencyGraph:
+    """G over a set of boxes: a networkx DiGraph keyed by box id, each edge with a ``kind``."""
+
+    __slots__ = ("boxes", "graph", "hi", "index", "lo")
+
+    def __init__(self, boxes: Sequence[Box], edges: list[tuple[int, int, str]]) -> None:
+        self.boxes = tuple(boxes)
+        self.index = {b.id: i for i, b in enumerate(self.boxes)}
+        self.lo, self.hi = extents(self.boxes) if self.boxes else (np.empty((0, 3)),) * 2
+        graph: nx.DiGraph = nx.DiGraph()
+        ids = [b.id for b in self.boxes]
+        graph.add_nodes_from(ids)
+        graph.add_edges_from((ids[i], ids[j], {"kind": kind}) for i, j, kind in edges)
+        self.graph = graph
+
+    def edges(self) -> list[tuple[str, str]]:
+        """Every edge ``(b1, b2)``, sorted, as in ``depal select --json``."""
+        return sorted(self.graph.edges())
+
+    def blocking(self, box_id: str) -> set[str]:
+        """``T(b)``: the box itself and every box reachable from it (one traversal, O(V+E))."""
+        reach: set[str] = nx.descendants(self.graph, box_id)
+        reach.add(box_id)
+        return reach
+
+    def supports_another(self, box_id: str) -> bool:
+        """Whether some box rests on this one (then it is never graspable)."""
+        return any(k == REST for k in self._out_kinds(box_id))
+
+    def occluded(self, box_id: str) -> bool:
+        """Whether some box stands in front of this one's face (blocks a horizontal approach)."""
+        return any(k == OCCLUSION for k in self._out_kinds(box_id))
+
+    def covered_from_above(self, box_id: str) -> bool:
+        """Whether any box overlaps the column above this one's top face (blocks a vertical approach)."""
+        i = self.index[box_id]
+        lo, hi = self.lo, self.hi
+        above = hi[:, 2] > hi[i, 2] + OVERLAP_MIN
+        over_x = np.minimum(hi[:, 0], hi[i, 0]) - np.maximum(lo[:, 0], lo[i, 0]) > OVERLAP_MIN
+        over_y = np.minimum(hi[:, 1], hi[i, 1]) - np.maximum(lo[:, 1], lo[i, 1]) > OVERLAP_MIN
+        return bool(np.any(above & over_x & over_y))
+
+    def _out_kinds(self, box_id: str) -> list[str]:
+        return [d["kind"] for d in self.graph.succ[box_id].values()]
+
+
+def build_graph(boxes: Sequence[Box]) -> DependencyGraph:
+    """G by spatial hashing: candidate pairs share a grid cell in the plane that matters."""
+    if len(boxes) < 2:
+        return DependencyGraph(boxes, [])
+    lo, hi = extents(boxes)
+    edges: list[tuple[int, int, str]] = []
+
+    # rests on: candidates share an x–y cell; b2 (head) rests on b1 (tail)
+    b1, b2 = grid_pairs(lo[:, :2], hi[:, :2])
+    over = np.minimum(hi[b1, :2], hi[b2, :2]) - np.maximum(lo[b1, :2], lo[b2, :2])
+    rest = (
+        (np.abs(lo[b2, 2] - hi[b1, 2]) <= STACK_GAP)
+        & (over[:, 0] > OVERLAP_MIN)
+        & (over[:, 1] > OVERLAP_MIN)
+    )
+    edges += [(i, j, REST) for i, j in zip(b1[rest].tolist(), b2[rest].tolist(), strict=True)]
+
+    # occludes: candidates share a y–z cell; b2 (head) is wholly in front of b1 (tail)
+    b1, b2 = grid_pairs(lo[:, 1:], hi[:, 1:])
+    over = np.minimum(hi[b1, 1:], hi[b2, 1:]) - np.maximum(lo[b1, 1:], lo[b2, 1:])
+    front = (
+        (hi[b2, 0] <= lo[b1, 0] + OVERLAP_MIN)
+        & (over[:, 0] > OVERLAP_MIN)
+        & (over[:, 1] > OVERLAP_MIN)
+    )
+    edges += [(i, j, OCCLUSION) for i, j in zip(b1[front].tolist(), b2[front].tolist(), strict=True)]
+    return DependencyGraph(boxes, edges)
+
+
+def build_graph_naive(boxes: Sequence[Box]) -> DependencyGraph:
+    """G by trying all n(n−1) ordered pairs: the definition, written out, for reference."""
+    lo, hi = (a.tolist() for a in extents(boxes)) if boxes else ([], [])
+    edges: list[tuple[int, int, str]] = []
+    n = len(boxes)
+    for i in range(n):  # tail b1
+        for j in range(n):  # head b2
+            if i == j:
+                continue
+            ox = interval_overlap(lo[i][0], hi[i][0], lo[j][0], hi[j][0])
+            oy = interval_overlap(lo[i][1], hi[i][1], lo[j][1], hi[j][1])
+            oz = interval_overlap(lo[i][2], hi[i][2], lo[j][2], hi[j][2])
+            if abs(lo[j][2] - hi[i][2]) <= STACK_GAP and ox > OVERLAP_MIN and oy > OVERLAP_MIN:
+                edges.append((i, j, REST))
+            if hi[j][0] <= lo[i][0] + OVERLAP_MIN and oy > OVERLAP_MIN and oz > OVERLAP_MIN:
+                edges.append((i, j, OCCLUSION))
+    return DependencyGraph(boxes, edges)

@@ -1,0 +1,276 @@
+"""Backends: where concrete schemata find the code that executes them.
+
+A backend is anything that lists primitives by name — a dict of callables, a
+module or object with decorated functions or a ``primitives`` attribute, or a
+list of callables — and may also be a *sensor* (a ``sense(executive)`` callable
+that writes the world on its own schedule) or give the clock.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import os
+import sys
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from .errors import BackendError
+
+if TYPE_CHECKING:
+    import random
+
+    from .executive import Executive
+    from .tree import Node
+    from .world import World
+
+__all__ = ["Backend", "Context", "PrimitiveSpec", "load_backend", "primitive", "resolve_backends"]
+
+ENTRY_POINT_GROUP = "htnexec.backends"
+
+
+@dataclass(frozen=True, slots=True)
+class PrimitiveSpec:
+    """A primitive and how the executive must treat it."""
+
+    name: str
+    fn: Callable[..., Any]
+    resources: tuple[str, ...] = ()
+    retries: int | None = None
+    preemptible: bool = True
+    on_cancel: Callable[[Context], Any] | None = None
+    backend: str = "?"
+    kind: str = field(default="function")  # function | generator | async
+
+    @staticmethod
+    def kind_of(fn: Callable[..., Any]) -> str:
+        if inspect.isgeneratorfunction(fn):
+            return "generator"
+        if inspect.iscoroutinefunction(fn):
+            return "async"
+        return "function"
+
+
+def primitive(
+    fn: Callable[..., Any] | None = None,
+    *,
+    name: str | None = None,
+    resources: Iterable[str] = (),
+    retries: int | None = None,
+    preemptible: bool = True,
+    on_cancel: Callable[[Context], Any] | None = None,
+) -> Any:
+    """Attach executive metadata to a primitive function.
+
+    >>> @primitive(resources=("arm",), retries=1)
+    ... def kr60_pick(ctx): ...
+    >>> kr60_pick.__htnexec_primitive__.resources
+    ('arm',)
+    """
+
+    def mark(f: Callable[..., Any]) -> Callable[..., Any]:
+        res = (resources,) if isinstance(resources, str) else tuple(resources)
+        if retries is not None and (not isinstance(retries, int) or retries < 0):
+            raise BackendError(f"primitive {name or f.__name__}: retries must be an int >= 0")
+        f.__htnexec_primitive__ = PrimitiveSpec(  # type: ignore[attr-defined]
+            name or f.__name__, f, res, retries, preemptible, on_cancel,
+            kind=PrimitiveSpec.kind_of(f),
+        )
+        return f
+
+    return mark(fn) if fn is not None else mark
+
+
+class Context:
+    """What a primitive sees: its grounded arguments, the world, the executive."""
+
+    __slots__ = ("_cancelled", "args", "attempt", "executive", "node", "spec", "world")
+
+    def __init__(self, executive: Executive, node: Node, spec: PrimitiveSpec, attempt: int):
+        self.executive = executive
+        self.world: World = executive.world
+        self.node = node
+        self.args: tuple[Any, ...] = node.vals
+        self.spec = spec
+        self.attempt = attempt
+        self._cancelled = False
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def path(self) -> str:
+        return self.node.path
+
+    @property
+    def now(self) -> float:
+        return self.executive.clock.now()
+
+    @property
+    def random(self) -> random.Random:
+        """The executive's seeded generator: use it for every random choice."""
+        return self.executive.random
+
+    @property
+    def cancelled(self) -> bool:
+        return self._cancelled
+
+    def __repr__(self) -> str:
+        return f"<Context {self.node.call} attempt {self.attempt}>"
+
+
+class Backend:
+    """Primitives gathered from one source, by name, plus optional sensor and clock."""
+
+    def __init__(self, label: str, source: Any) -> None:
+        self.label = label
+        self.source = source
+        self.primitives: dict[str, PrimitiveSpec] = {}
+        self.sensor: Callable[[Executive], Any] | None = None
+        self.clock: Any = None
+        self.provide: Callable[[str], Any] | None = None
+        self._gather(source)
+
+    def lookup(self, name: str) -> PrimitiveSpec | None:
+        """The primitive called ``name``, asking ``provide(name)`` for names not listed."""
+        spec = self.primitives.get(name)
+        if spec is None and self.provide is not None:
+            made = self.provide(name)
+            if made is not None:
+                self._add(name, made)
+                spec = self.primitives[name]
+        return spec
+
+    def _add(self, key: str | None, fn: Any) -> None:
+        if isinstance(fn, PrimitiveSpec):
+            spec = fn
+        else:
+            if not callable(fn):
+                raise BackendError(
+                    f"backend {self.label}: {key!r} is {type(fn).__name__}, not a callable"
+                )
+            meta: PrimitiveSpec | None = getattr(fn, "__htnexec_primitive__", None)
+            if meta is None:
+                name = key or getattr(fn, "__name__", None)
+                if not name:
+                    raise BackendError(f"backend {self.label}: cannot name primitive {fn!r}")
+                spec = PrimitiveSpec(name, fn, kind=PrimitiveSpec.kind_of(fn))
+            else:
+                spec = meta
+                if key and key != meta.name:
+                    spec = PrimitiveSpec(key, *_rest(meta))
+        spec = PrimitiveSpec(
+            spec.name, spec.fn, spec.resources, spec.retries, spec.preemptible,
+            spec.on_cancel, self.label, PrimitiveSpec.kind_of(spec.fn),
+        )
+        self.primitives[spec.name] = spec
+
+    def _gather(self, src: Any) -> None:
+        if isinstance(src, Mapping):
+            for k, v in src.items():
+                self._add(str(k), v)
+            return
+        if isinstance(src, list | tuple):
+            for v in src:
+                self._add(None, v)
+            return
+        listed = getattr(src, "primitives", None)
+        if listed is not None and not callable(listed):
+            self._gather(listed)
+        elif callable(listed) and not inspect.isclass(src):
+            self._gather(listed())
+        # Decorated functions and bound methods found on a module or an object.
+        for attr in dir(src):
+            if attr.startswith("_"):
+                continue
+            try:
+                value = getattr(src, attr)
+            except Exception:  # properties that fail are not primitives
+                continue
+            meta = getattr(value, "__htnexec_primitive__", None)
+            if meta is not None and meta.name not in self.primitives:
+                self.primitives[meta.name] = PrimitiveSpec(
+                    meta.name, value, *(_rest(meta)[1:5]), self.label, meta.kind
+                )
+        sense = getattr(src, "sense", None)
+        if callable(sense):
+            self.sensor = sense
+        self.clock = getattr(src, "clock", None)
+        provide = getattr(src, "provide", None)
+        self.provide = provide if callable(provide) else None
+        if not self.primitives and self.sensor is None and self.provide is None:
+            raise BackendError(
+                f"backend {self.label} lists no primitives: give a dict of name → function, "
+                "a module or object with @htnexec.primitive functions or a 'primitives' "
+                "attribute, or a 'sense' method"
+            )
+
+
+def _rest(meta: PrimitiveSpec) -> tuple[Any, ...]:
+    return (meta.fn, meta.resources, meta.retries, meta.preemptible, meta.on_cancel)
+
+
+def load_backend(spec: str) -> Backend:
+    """``module:attr``, a module name, or the name of an installed ``htnexec.backends`` plugin."""
+    if ":" not in spec:
+        plugin = _entry_point(spec)
+        if plugin is not None:
+            return Backend(spec, plugin)
+    module_name, _, attr = spec.partition(":")
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        known = ", ".join(sorted(installed_backends())) or "none"
+        raise BackendError(
+            f"backend {spec!r}: cannot import module {module_name!r} ({e}); "
+            f"write MODULE:OBJECT with MODULE importable from here; installed plugins: {known}"
+        ) from None
+    except Exception as e:
+        raise BackendError(
+            f"backend {spec!r}: importing {module_name!r} raised {type(e).__name__}: {e}"
+        ) from None
+    obj: Any = module
+    for part in filter(None, attr.split(".")):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise BackendError(
+                f"backend {spec!r}: module {module_name!r} has no attribute {part!r}"
+            ) from None
+    if inspect.isclass(obj):
+        obj = obj()
+    return Backend(spec, obj)
+
+
+def installed_backends() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _entry_point(name: str) -> Any:
+    ep = installed_backends().get(name)
+    if ep is None:
+        return None
+    try:
+        obj = ep.load()
+    except Exception as e:
+        raise BackendError(f"plugin backend {name!r} ({ep.value}) failed to load: {e}") from None
+    return obj() if inspect.isclass(obj) else obj
+
+
+def resolve_backends(backends: Iterable[Any]) -> list[Backend]:
+    out: list[Backend] = []
+    for i, b in enumerate(backends):
+        if isinstance(b, Backend):
+            out.append(b)
+        elif isinstance(b, str):
+            out.append(load_backend(b))
+        else:
+            label = getattr(b, "__name__", None) or type(b).__name__
+            out.append(Backend(f"{label}#{i}" if label in ("dict", "list") else label, b))
+    return out

@@ -1,0 +1,248 @@
+"""``htnexec``: check task files, show a task's tree, run tasks, replay a run.
+
+Exit status everywhere: 0 success, 1 the work failed (errors found, a task
+failed), 2 usage. Bad input is reported as ``FILE:LINE:COL: error: ...`` and
+never as a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Sequence
+from typing import Any, TextIO
+
+from .errors import HtnError, SchemaError
+
+__all__ = ["main"]
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="htnexec",
+        description="Check, show, run and replay tasks written in the schema language.",
+    )
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    c = sub.add_parser("check", help="parse and lint .schema files")
+    c.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
+    c.add_argument("--strict", action="store_true", help="warnings fail the check too")
+    c.add_argument("--json", action="store_true", help="diagnostics as JSON")
+
+    s = sub.add_parser("show", help="the grounded tree of a task and each node's state")
+    s.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
+    s.add_argument("--task", required=True, help='the task to ground, e.g. "store(b1)"')
+    s.add_argument("--world", metavar="WORLD.json", help="entity → attribute → value")
+    s.add_argument("--format", default="text",
+                   choices=["text", "json", "dot", "mermaid", "svg", "png"])
+    s.add_argument("--out", metavar="FILE", help="write there instead of standard output")
+
+    r = sub.add_parser("run", help="run tasks until accomplished or failed")
+    r.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
+    r.add_argument("--task", action="append", required=True, help="repeat for several tasks")
+    r.add_argument("--backend", action="append", default=[],
+                   help="MODULE:OBJECT, or an installed plugin name (e.g. loopback)")
+    r.add_argument("--world", metavar="WORLD.json")
+    r.add_argument("--max-ticks", type=int, default=100_000)
+    r.add_argument("--log", metavar="EVENTS.jsonl", help="write every event, one JSON per line")
+    r.add_argument("--live", action="store_true", help="draw the trees live in the terminal")
+    r.add_argument("--clock", choices=["wall", "sim"], default=None,
+                   help="time source (default: the backend's clock, else the wall)")
+    r.add_argument("--seed", type=int, default=0)
+
+    rp = sub.add_parser("replay", help="play an event log back")
+    rp.add_argument("log", metavar="EVENTS.jsonl")
+    rp.add_argument("--speed", type=float, default=0.0,
+                    help="times real time (0: as fast as possible)")
+    rp.add_argument("--at", type=float, default=None, metavar="TIME",
+                    help="show the trees as they were at this time")
+    rp.add_argument("--step", action="store_true", help="wait for Enter between events")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(globals()[f"_cmd_{args.command}"](args))
+    except SchemaError as e:
+        print(e.format(caret=True), file=sys.stderr)
+        return 1
+    except HtnError as e:
+        print(f"htnexec: error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("htnexec: interrupted", file=sys.stderr)
+        return 1
+    except BrokenPipeError:
+        return 0
+
+
+# ---------------------------------------------------------------- check
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .repository import Repository
+
+    repo = Repository.collect(*args.paths)
+    diags = repo.diagnostics
+    errors = sum(1 for d in diags if d.severity == "error")
+    warnings = len(diags) - errors
+    if args.json:
+        print(json.dumps({
+            "files": len(repo.sources), "schemata": len(repo.schemata),
+            "errors": errors, "warnings": warnings,
+            "diagnostics": [
+                {"severity": d.severity, "file": d.file, "line": d.line, "column": d.column,
+                 "message": d.message, "hint": d.hint} for d in diags
+            ],
+        }, indent=2))
+    else:
+        for d in diags:
+            print(d.format(caret=True), file=sys.stderr)
+        print(
+            f"{len(repo.sources)} file(s), {len(repo.schemata)} schemata: "
+            f"{errors} error(s), {warnings} warning(s)"
+        )
+    if errors or (args.strict and warnings):
+        return 1
+    return 0
+
+
+# ---------------------------------------------------------------- show
+
+
+def _load_world(path: str | None) -> Any:
+    from .world import World
+
+    return World.load(path) if path else World()
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from . import display
+    from .repository import Repository
+    from .tree import Tree
+
+    repo = Repository.load(*args.paths)
+    world = _load_world(args.world)
+    tree = Tree(repo, args.task)
+    tree.grow_eager()
+    tree.evaluate(world.data)
+    fmt = args.format
+    if fmt in ("svg", "png"):
+        return _render_graphviz(display.to_dot(tree), fmt, args.out)
+    if fmt == "json":
+        text = display.to_json(tree)
+    elif fmt == "dot":
+        text = display.to_dot(tree)
+    elif fmt == "mermaid":
+        text = display.to_mermaid(tree)
+    else:
+        color = args.out is None and sys.stdout.isatty() and "NO_COLOR" not in os.environ
+        if color:
+            from rich.console import Console
+
+            Console().print(display.to_rich(tree))
+            return 0
+        text = display.to_text(tree)
+    _write(text, args.out)
+    return 0
+
+
+def _write(text: str, out: str | None) -> None:
+    if out:
+        with open(out, "w", encoding="utf-8") as f:
+            f.write(text if text.endswith("\n") else text + "\n")
+    else:
+        print(text.rstrip("\n"))
+
+
+def _render_graphviz(dot: str, fmt: str, out: str | None) -> int:
+    if not out:
+        print(f"htnexec: error: --format {fmt} needs --out FILE", file=sys.stderr)
+        return 2
+    exe = shutil.which("dot")
+    if exe is None:
+        print(
+            "htnexec: error: Graphviz's 'dot' is not installed "
+            "(Debian: apt-get install graphviz); --format dot writes the source instead",
+            file=sys.stderr,
+        )
+        return 1
+    proc = subprocess.run([exe, f"-T{fmt}", "-o", out], input=dot.encode(), capture_output=True)
+    if proc.returncode != 0:
+        print(f"htnexec: error: dot failed: {proc.stderr.decode().strip()}", file=sys.stderr)
+        return 1
+    return 0
+
+
+# ---------------------------------------------------------------- run
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .clock import SimClock, WallClock
+    from .executive import Executive
+    from .repository import Repository
+
+    repo = Repository.load(*args.paths)
+    world = _load_world(args.world)
+    if not args.backend:
+        print("htnexec: error: give at least one --backend MODULE:OBJECT (or 'loopback')",
+              file=sys.stderr)
+        return 2
+    clock = {"sim": SimClock, "wall": WallClock}[args.clock]() if args.clock else None
+    ex = Executive(repo, backends=args.backend, world=world, clock=clock, seed=args.seed)
+    log: TextIO | None = None
+    if args.log:
+        try:
+            log = open(args.log, "w", encoding="utf-8")  # noqa: SIM115 - closed below
+        except OSError as e:
+            print(f"htnexec: error: {args.log}: {e.strerror}", file=sys.stderr)
+            return 1
+        from .recording import JsonlLog
+
+        ex.subscribe(JsonlLog(log))
+    try:
+        trees = [ex.allocate(t) for t in args.task]
+        if args.live and sys.stdout.isatty():
+            from .live import run_live
+
+            result = run_live(ex, max_ticks=args.max_ticks)
+        else:
+            from .live import LinePrinter
+
+            ex.subscribe(LinePrinter(sys.stdout))
+            result = ex.run(max_ticks=args.max_ticks)
+    finally:
+        if log is not None:
+            log.close()
+        ex.close()
+    for t in trees:
+        print(f"{t.task}: {t.status}")
+    if result.stalled:
+        print(f"stalled after {result.ticks} ticks: nothing can run and nothing changes",
+              file=sys.stderr)
+    elif result.remaining:
+        print(f"stopped after {result.ticks} ticks (--max-ticks) with "
+              f"{len(result.remaining)} task(s) unfinished", file=sys.stderr)
+    return 0 if result.ok else 1
+
+
+# ---------------------------------------------------------------- replay
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from .recording import replay
+
+    return replay(args.log, speed=args.speed, at=args.at, step=args.step)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,192 @@
+"""Evaluating conditions against a world, without ``eval``.
+
+A condition is compiled once per schema into a closure over the schema's
+parameter positions; a grounded node then evaluates it by passing the tuple of
+its argument values. That keeps each live node down to two tuples instead of a
+grounded copy of every condition, and evaluation to a few Python calls.
+
+Closed world: a reference to a value the world does not hold is false, and so
+is any comparison with it (``!=`` included).
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from .language import (
+    And,
+    BoolLit,
+    Compare,
+    Condition,
+    Const,
+    Not,
+    Operand,
+    Or,
+    Ref,
+    Var,
+    format_condition,
+    format_value,
+    ground,
+)
+
+__all__ = ["MISSING", "CompiledCondition", "compile_condition", "entity_name", "evaluate"]
+
+WorldData = Mapping[str, Mapping[str, Any]]
+Args = tuple[Any, ...]
+Fn = Callable[[WorldData, Args, Args], bool]
+Getter = Callable[[WorldData, Args, Args], Any]
+
+
+class _Missing:
+    __slots__ = ()
+
+    def __repr__(self) -> str:
+        return "MISSING"
+
+    def __bool__(self) -> bool:
+        return False
+
+
+MISSING: Any = _Missing()
+_EMPTY: Mapping[str, Any] = {}
+
+_OPS: dict[str, Callable[[Any, Any], Any]] = {
+    "==": operator.eq,
+    "!=": operator.ne,
+    "<": operator.lt,
+    "<=": operator.le,
+    ">": operator.gt,
+    ">=": operator.ge,
+}
+
+
+def entity_name(value: Any) -> str:
+    """The world key of an argument: names as they are, numbers as the language prints them."""
+    return value if isinstance(value, str) else format_value(value)
+
+
+def _lookup(value: Any, rest: tuple[str, ...]) -> Any:
+    for key in rest:
+        if not isinstance(value, Mapping):
+            return MISSING
+        value = value.get(key, MISSING)
+    return value
+
+
+class CompiledCondition:
+    """A schema-level condition, evaluated for any binding of its parameters.
+
+    ``reads(ents)`` lists the (entity, attribute) keys it depends on for a binding,
+    which is what the executive indexes to re-evaluate only what a change touches.
+    """
+
+    __slots__ = ("_reads", "constant", "fn", "source")
+
+    def __init__(self, source: Condition, params: tuple[str, ...]) -> None:
+        self.source = source
+        index = {p: i for i, p in enumerate(params)}
+        self.fn: Fn = _compile(source, index)
+        reads: list[tuple[int | str, str]] = []
+        _collect_reads(source, index, reads)
+        # Positions are parameter indices (ints) or fixed entity names (strs).
+        self._reads = tuple(dict.fromkeys(reads))
+        self.constant: bool | None = source.value if isinstance(source, BoolLit) else None
+
+    def reads(self, ents: Args) -> list[tuple[str, str]]:
+        return [(ents[e] if isinstance(e, int) else e, a) for e, a in self._reads]
+
+    def text(self, params: tuple[str, ...], vals: Args) -> str:
+        env = {p: Const(v, isinstance(v, str) and not _bare(v)) for p, v in zip(params, vals)}
+        return format_condition(ground(self.source, env))
+
+    def __call__(self, data: WorldData, ents: Args, vals: Args) -> bool:
+        return self.fn(data, ents, vals)
+
+
+def _bare(v: str) -> bool:
+    return format_value(v) == v
+
+
+def _collect_reads(c: Any, index: dict[str, int], out: list[tuple[int | str, str]]) -> None:
+    if isinstance(c, Ref):
+        base = c.base
+        key: int | str = index[base.name] if isinstance(base, Var) else entity_name(base.value)
+        out.append((key, c.path[0]))
+    elif isinstance(c, Compare):
+        _collect_reads(c.left, index, out)
+        _collect_reads(c.right, index, out)
+    elif isinstance(c, Not):
+        _collect_reads(c.operand, index, out)
+    elif isinstance(c, And | Or):
+        for i in c.items:
+            _collect_reads(i, index, out)
+
+
+def _getter(o: Operand, index: dict[str, int]) -> Getter:
+    if isinstance(o, Const):
+        value = o.value
+        return lambda d, e, v: value
+    if isinstance(o, Var):
+        i = index[o.name]
+        return lambda d, e, v: v[i]
+    base = o.base
+    attr, rest = o.path[0], o.path[1:]
+    if isinstance(base, Var):
+        i = index[base.name]
+        if rest:
+            return lambda d, e, v: _lookup(d.get(e[i], _EMPTY).get(attr, MISSING), rest)
+        return lambda d, e, v: d.get(e[i], _EMPTY).get(attr, MISSING)
+    name = entity_name(base.value)
+    if rest:
+        return lambda d, e, v: _lookup(d.get(name, _EMPTY).get(attr, MISSING), rest)
+    return lambda d, e, v: d.get(name, _EMPTY).get(attr, MISSING)
+
+
+def _compile(c: Condition, index: dict[str, int]) -> Fn:
+    if isinstance(c, BoolLit):
+        value = c.value
+        return lambda d, e, v: value
+    if isinstance(c, Ref):
+        base = c.base
+        attr, rest = c.path[0], c.path[1:]
+        if not rest and isinstance(base, Var):
+            i = index[base.name]
+            # The hot path: ``Box.taken``. A missing value reads as None → false.
+            return lambda d, e, v: bool(d.get(e[i], _EMPTY).get(attr))
+        get = _getter(c, index)
+        return lambda d, e, v: bool(get(d, e, v))
+    if isinstance(c, Compare):
+        left, right, op = _getter(c.left, index), _getter(c.right, index), _OPS[c.op]
+
+        def compare(d: WorldData, e: Args, v: Args) -> bool:
+            a = left(d, e, v)
+            b = right(d, e, v)
+            if a is MISSING or b is MISSING:
+                return False
+            try:
+                return bool(op(a, b))
+            except TypeError:  # "3" < 2: incomparable values make the comparison false
+                return False
+
+        return compare
+    if isinstance(c, Not):
+        inner = _compile(c.operand, index)
+        return lambda d, e, v: not inner(d, e, v)
+    if isinstance(c, And | Or):
+        fns = tuple(_compile(i, index) for i in c.items)
+        if len(fns) == 2:
+            f, g = fns
+            if isinstance(c, And):
+                return lambda d, e, v: f(d, e, v) and g(d, e, v)
+            return lambda d, e, v: f(d, e, v) or g(d, e, v)
+        if isinstance(c, And):
+            return lambda d, e, v: all(f(d, e, v) for f in fns)
+        return lambda d, e, v: any(f(d, e, v) for f in fns)
+    raise TypeError(f"not a condition: {c!r}")
+
+
+def evaluate(c: Condition, data: WorldData) -> bool:
+    """Evaluate a grounded condition (no variables left) against world data."""
+    return _compile(c, {})(data, (), ())

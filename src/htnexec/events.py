@@ -1,0 +1,114 @@
+"""What happens during a run, as typed events that observers subscribe to.
+
+The live view, the JSONL log, replay and tests are all subscribers; the
+executive never prints. Each kind is documented because they are, with node
+states, the vocabulary of the library.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = ["Event", "EventKind", "EventRecorder"]
+
+
+class EventKind(enum.Enum):
+    ALLOCATED = "allocated"
+    """A task was allocated: a new tree is live."""
+    STATE = "state"
+    """A node changed state (``old`` → ``new``)."""
+    STARTED = "started"
+    """A concrete node's primitive was started (``data.attempt`` counts from 1)."""
+    FINISHED = "finished"
+    """A primitive ended on its own (``data.outcome``: ok / error / false)."""
+    CANCELLED = "cancelled"
+    """A running primitive was pre-empted; ``reason`` says why."""
+    RETRY = "retry"
+    """A primitive ended with its postcondition still false and will run again."""
+    FAILED = "failed"
+    """A concrete node gave up (retries exhausted); ``reason`` says why."""
+    LOOP = "loop"
+    """A loop back-edge turned enabled and re-armed its ancestor."""
+    ACCOMPLISHED = "accomplished"
+    """A tree's root postcondition holds."""
+    DEALLOCATED = "deallocated"
+    """A tree left the executive (accomplished, failed or removed)."""
+    TREE_FAILED = "tree_failed"
+    """A tree can no longer progress: a node failed and nothing else can run."""
+    WORLD = "world"
+    """World values changed (``data.changes``: [[entity, attr, old, new], ...])."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(slots=True)
+class Event:
+    """One thing that happened, at a tick and a clock time."""
+
+    kind: EventKind
+    tick: int
+    time: float
+    tree: int = 0
+    path: str = ""
+    old: str | None = None
+    new: str | None = None
+    primitive: str | None = None
+    reason: str | None = None
+    data: dict[str, Any] | None = field(default=None)
+
+    def to_dict(self) -> dict[str, Any]:
+        d: dict[str, Any] = {"kind": self.kind.value, "tick": self.tick, "time": self.time}
+        if self.tree:
+            d["tree"] = self.tree
+        if self.path:
+            d["path"] = self.path
+        for key in ("old", "new", "primitive", "reason", "data"):
+            value = getattr(self, key)
+            if value is not None:
+                d[key] = value
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), default=str, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Event:
+        return cls(
+            EventKind(d["kind"]), int(d["tick"]), float(d["time"]), int(d.get("tree", 0)),
+            d.get("path", ""), d.get("old"), d.get("new"), d.get("primitive"),
+            d.get("reason"), d.get("data"),
+        )
+
+    def __str__(self) -> str:
+        what = self.kind.value
+        if self.kind is EventKind.STATE:
+            what = f"{self.old or '-'} -> {self.new}"
+        parts = [f"[{self.tick:>5} {self.time:8.2f}s]", what]
+        if self.path:
+            parts.append(self.path)
+        if self.reason:
+            parts.append(f"({self.reason})")
+        return " ".join(parts)
+
+
+class EventRecorder:
+    """A subscriber that keeps every event (for tests and small runs)."""
+
+    def __init__(self, kinds: set[EventKind] | None = None) -> None:
+        self.events: list[Event] = []
+        self.kinds = kinds
+
+    def __call__(self, event: Event) -> None:
+        if self.kinds is None or event.kind in self.kinds:
+            self.events.append(event)
+
+    def of(self, kind: EventKind) -> list[Event]:
+        return [e for e in self.events if e.kind is kind]
+
+    def started(self) -> list[str]:
+        """The grounded calls of started primitives, in order: the action sequence."""
+        return [e.path.rsplit("/", 1)[-1] for e in self.events if e.kind is EventKind.STARTED]

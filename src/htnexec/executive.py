@@ -1,0 +1,716 @@
+"""The executive: live trees, kept up to date and driven to their postconditions.
+
+One :meth:`Executive.tick` does, in order:
+
+1. read the sensors (backends that write the world on their own);
+2. evaluate: re-evaluate only the conditions that read a changed world key,
+   propagate state changes down the affected subtrees, grow lazy nodes that
+   turned enabled, pre-empt running primitives whose node is no longer enabled,
+   judge primitives that ended (retry or fail), deallocate accomplished roots;
+3. dispatch: start enabled concrete nodes, arbitrating shared resources in tree
+   order (older tree first, then subtask order, depth first);
+4. step running primitives (a generator one step, a coroutine one loop turn).
+
+Nothing here scans every node: a tick with nothing changed and nothing running
+does a handful of dictionary checks, whatever the number of live nodes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import itertools
+import random
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from .backends import Backend, Context, PrimitiveSpec, resolve_backends
+from .clock import Clock, WallClock
+from .errors import BackendError
+from .events import Event, EventKind
+from .repository import Repository
+from .tree import ACCOMPLISHED, DISABLED, ENABLED, FAILED, RUNNING, WAITING, Node, NodeState, Tree
+from .world import World
+
+__all__ = ["Executive", "RunResult"]
+
+Subscriber = Callable[[Event], Any]
+
+
+class Job:
+    """A primitive in execution."""
+
+    __slots__ = ("ctx", "gen", "node", "spec", "task", "tick", "wake")
+
+    def __init__(self, node: Node, spec: PrimitiveSpec, ctx: Context, tick: int) -> None:
+        self.node = node
+        self.spec = spec
+        self.ctx = ctx
+        self.gen: Any = None
+        self.task: asyncio.Task[Any] | None = None
+        self.wake = 0.0
+        self.tick = tick
+
+
+@dataclass
+class RunResult:
+    """How :meth:`Executive.run` ended."""
+
+    ticks: int
+    time: float
+    accomplished: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)
+    remaining: list[str] = field(default_factory=list)
+    stalled: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed and not self.remaining
+
+
+def _key(n: Node) -> tuple[int, tuple[int, ...]]:
+    return (n.tree.id, n.order)
+
+
+class Executive:
+    """Allocates tasks as live trees and executes them through backends.
+
+    >>> repo = Repository.from_text("schema(hello(X), <>, X.greeted).")
+    >>> ex = Executive(repo, backends=[{"hello": lambda ctx: ctx.world.set(ctx.args[0], "greeted", True)}])
+    >>> tree = ex.allocate("hello(world)")
+    >>> ex.run(max_ticks=10).ok, tree.root.state.value
+    (True, 'accomplished')
+    """
+
+    def __init__(
+        self,
+        repo: Repository,
+        backends: Iterable[Any] = (),
+        world: World | None = None,
+        clock: Clock | None = None,
+        seed: int | None = 0,
+        retries: int = 2,
+    ) -> None:
+        self.repo = repo
+        self.world = world if world is not None else World()
+        self.backends: list[Backend] = resolve_backends(backends)
+        self.primitives: dict[str, PrimitiveSpec] = {}
+        for b in self.backends:
+            for name, spec in b.primitives.items():
+                self.primitives.setdefault(name, spec)
+        self.sensors = [b.sensor for b in self.backends if b.sensor is not None]
+        if clock is None:
+            clock = next((b.clock for b in self.backends if b.clock is not None), None)
+        self.clock: Clock = clock if clock is not None else WallClock()
+        self.random = random.Random(seed)
+        self.default_retries = retries
+        self.ticks = 0
+        self.trees: dict[int, Tree] = {}
+        self.finished_trees: list[Tree] = []
+        self._ids = itertools.count(1)
+        self._watch: dict[tuple[str, str], list[Node]] = {}
+        self._marked: dict[Node, None] = {}
+        self._ready: dict[Node, None] = {}
+        self._jobs: dict[Node, Job] = {}
+        self._ended: dict[Node, str] = {}
+        self._holders: dict[str, Node] = {}
+        self._waiting: dict[str, list[Node]] = {}
+        self._released: dict[str, None] = {}
+        self._doomed: dict[Tree, str] = {}
+        self._suspect: dict[Tree, None] = {}
+        self._sensor_wake: float | None = None
+        self._subs: list[Subscriber] = []
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._checked: set[tuple[str, int]] = set()
+
+    # ------------------------------------------------------------ observers
+
+    def subscribe(self, fn: Subscriber) -> Callable[[], None]:
+        """Call ``fn(event)`` for every event; returns an unsubscribe function."""
+        self._subs.append(fn)
+        return lambda: self._subs.remove(fn)
+
+    def _emit(self, kind: EventKind, node: Node | None = None, **kw: Any) -> None:
+        ev = Event(
+            kind, self.ticks, round(self.clock.now(), 6),
+            node.tree.id if node is not None else kw.pop("tree", 0),
+            node.path if node is not None else kw.pop("path", ""), **kw,
+        )
+        for fn in self._subs:
+            fn(ev)
+
+    # ------------------------------------------------------------ allocation
+
+    def allocate(self, task: str) -> Tree:
+        """Ground ``task`` (like ``"store(b1)"``) into a live tree; usable at any time."""
+        tree = Tree(self.repo, task, next(self._ids))
+        self._check_primitives(tree)
+        tree.grow_eager()
+        self.trees[tree.id] = tree
+        if self._subs:
+            self._emit(EventKind.ALLOCATED, tree.root, data={"task": tree.task})
+        for n in tree.nodes():
+            self._register(n)
+        return tree
+
+    def _check_primitives(self, tree: Tree) -> None:
+        sig = tree.root.plan.schema.signature
+        if sig in self._checked:
+            return
+        stack, seen = [tree.root.plan.schema], {sig}
+        while stack:
+            s = stack.pop()
+            if s.concrete and self.lookup_primitive(s.name) is None:
+                searched = ", ".join(b.label for b in self.backends) or "none given"
+                raise BackendError(
+                    f"task {tree.task}: no backend provides primitive {s.name!r} "
+                    f"(concrete schema at {s.span.file}:{s.span.line}); backends searched: {searched}"
+                )
+            for e in s.entries:
+                child = self.repo.schemata.get(e.call.signature)
+                if child is not None and child.signature not in seen:
+                    seen.add(child.signature)
+                    stack.append(child)
+        self._checked.add(sig)
+
+    def lookup_primitive(self, name: str) -> PrimitiveSpec | None:
+        """The first backend's primitive of that name (backends are searched in order)."""
+        spec = self.primitives.get(name)
+        if spec is None:
+            for b in self.backends:
+                spec = b.lookup(name)
+                if spec is not None:
+                    self.primitives[name] = spec
+                    break
+        return spec
+
+    def _register(self, n: Node) -> None:
+        if n.plan.schema.concrete:
+            n.prim = self.primitives[n.name]
+        watch = self._watch
+        for key in n.reads():
+            lst = watch.get(key)
+            if lst is None:
+                watch[key] = [n]
+            else:
+                lst.append(n)
+        n.state = None  # type: ignore[assignment]  # the first evaluation reports "from nothing"
+        self._marked[n] = None
+
+    def _unregister(self, n: Node, reason: str) -> None:
+        if n.job is not None:
+            self._cancel(n, reason)
+        for key in n.reads():
+            lst = self._watch.get(key)
+            if lst is not None:
+                try:
+                    lst.remove(n)
+                except ValueError:
+                    pass
+                if not lst:
+                    del self._watch[key]
+        self._marked.pop(n, None)
+        self._ready.pop(n, None)
+        self._ended.pop(n, None)
+        if n.waiting_for is not None:
+            self._unwait(n)
+
+    def deallocate(self, tree: Tree, reason: str = "removed") -> None:
+        """Take a tree out of the executive, stopping whatever it runs."""
+        if self.trees.pop(tree.id, None) is None:
+            return
+        for n in list(tree.nodes()):
+            self._unregister(n, f"deallocated: {reason}")
+        if tree.status == "active":
+            tree.status = reason
+        self.finished_trees.append(tree)
+        if self._subs:
+            self._emit(EventKind.DEALLOCATED, tree.root, reason=reason)
+
+    # ------------------------------------------------------------ the tick
+
+    def tick(self) -> None:
+        """Evaluate, dispatch and step once (see the module docstring)."""
+        self.ticks += 1
+        if self.sensors:
+            wake: float | None = None
+            for sense in self.sensors:
+                t = sense(self)
+                if isinstance(t, int | float) and not isinstance(t, bool):
+                    wake = t if wake is None else min(wake, t)
+            self._sensor_wake = wake
+        self._evaluate()
+        if self._ready or self._released:
+            self._dispatch()
+        if self._jobs:
+            self._step_jobs()
+        if self._suspect:
+            self._check_stuck()
+        step = getattr(self.clock, "step", 0.0)
+        if step:
+            self.clock.advance(step)
+
+    def reevaluate(self) -> None:
+        """Re-evaluate every condition of every live node (normally never needed)."""
+        for tree in self.trees.values():
+            for n in tree.nodes():
+                self._marked[n] = None
+        self._evaluate()
+
+    def _evaluate(self) -> None:
+        changes = self.world.take_changes()
+        if changes:
+            watch = self._watch
+            marked = self._marked
+            for key in changes:
+                lst = watch.get(key)
+                if lst is not None:
+                    for n in lst:
+                        marked[n] = None
+            if self._subs:
+                data = self.world.data
+                rows = [[e, a, old, data.get(e, {}).get(a)] for (e, a), old in changes.items()]
+                self._emit(EventKind.WORLD, data={"changes": rows})
+        while self._marked:
+            batch = sorted(self._marked, key=_key) if len(self._marked) > 1 else list(self._marked)
+            self._marked = {}
+            data = self.world.data
+            for n in batch:
+                pre = n.pre
+                n.pre_ok = True if pre is None else pre.fn(data, n.parent.ents, n.parent.vals)  # type: ignore[union-attr]
+                n.post_ok = n.plan.post.fn(data, n.ents, n.vals)
+            for n in batch:
+                if n.tree.status == "active":
+                    self._refresh(n)
+        if self._ended:
+            ended, self._ended = self._ended, {}
+            for n, outcome in ended.items():
+                self._judge(n, outcome)
+        if self._doomed:
+            doomed, self._doomed = self._doomed, {}
+            for tree, why in doomed.items():
+                if why == "accomplished" and self._subs:
+                    self._emit(EventKind.ACCOMPLISHED, tree.root)
+                self.deallocate(tree, why)
+
+    def _state_of(self, n: Node) -> NodeState:
+        if n.post_ok:
+            return ACCOMPLISHED
+        if n.failed:
+            return FAILED
+        p = n.parent
+        enabled = n.pre_ok and (p is None or p.state is ENABLED)
+        job = n.job
+        if job is not None and (enabled or not job.spec.preemptible):
+            return RUNNING
+        if enabled:
+            return WAITING if n.waiting_for is not None else ENABLED
+        return DISABLED
+
+    def _refresh(self, n: Node) -> None:
+        old = n.state
+        new = self._state_of(n)
+        if new is old:
+            return
+        n.state = new
+        if self._subs:
+            self._emit(EventKind.STATE, n, old=old.value if old else None, new=new.value)
+        if n.parent is None and new is ACCOMPLISHED:
+            n.tree.status = "accomplished"
+            self._doomed[n.tree] = "accomplished"
+        if n.plan.schema.concrete:
+            self._concrete_changed(n, new)
+        else:
+            self._abstract_changed(n, new)
+        kids = n.children
+        if kids and ((old is ENABLED) != (new is ENABLED)):
+            for c in kids:
+                self._refresh(c)
+
+    def _concrete_changed(self, n: Node, new: NodeState) -> None:
+        if new is ENABLED:
+            if n.job is None:
+                self._ready[n] = None
+            return
+        if new is RUNNING or new is WAITING:
+            return
+        # DISABLED, ACCOMPLISHED or FAILED: stop wanting, stop running.
+        self._ready.pop(n, None)
+        if n.waiting_for is not None:
+            self._unwait(n)
+        job = n.job
+        if job is not None and job.spec.preemptible:
+            self._cancel(n, self._why_not(n))
+        if new is ACCOMPLISHED:
+            n.attempts = 0
+
+    def _abstract_changed(self, n: Node, new: NodeState) -> None:
+        tree = n.tree
+        if new is ENABLED:
+            if n.loop is not None:
+                self._rearm(n.loop, n)
+            elif n.children is None:
+                for c in tree.grow(n):
+                    self._register(c)
+        elif n.lazy and n.children:
+            # A recursive subtree that is not wanted now is forgotten: memory stays bounded.
+            for c in list(n.walk())[1:]:
+                self._unregister(c, "pruned")
+            tree.prune(n)
+
+    def _rearm(self, target: Node, via: Node) -> None:
+        for m in target.walk():
+            if m.failed or m.attempts:
+                m.failed = False
+                m.attempts = 0
+                m.reason = None
+                self._marked[m] = None
+        if self._subs:
+            self._emit(EventKind.LOOP, via, data={"target": target.path})
+
+    def _why_not(self, n: Node) -> str:
+        if n.post_ok:
+            return f"accomplished: {n.post_text} holds"
+        m: Node | None = n
+        while m is not None:
+            if m.post_ok and m is not n:
+                return f"{m.call} is accomplished"
+            if not m.pre_ok:
+                return f"disabled: precondition {m.pre_text} of {m.call} is false"
+            m = m.parent
+        return "disabled"
+
+    # ------------------------------------------------------------ outcomes
+
+    def _judge(self, n: Node, outcome: str) -> None:
+        """A primitive ended: retry it, or fail the node, if its postcondition is still false."""
+        if n.tree.status != "active" or n.post_ok or n.state is not ENABLED:
+            return
+        n.attempts += 1
+        spec: PrimitiveSpec = n.prim
+        limit = spec.retries if spec.retries is not None else self.default_retries
+        if n.attempts > limit:
+            n.failed = True
+            n.reason = n.reason or f"{n.post_text} still false after {n.attempts} attempt(s)"
+            self._ready.pop(n, None)
+            self._refresh(n)
+            if self._subs:
+                self._emit(EventKind.FAILED, n, primitive=spec.name, reason=n.reason)
+            self._suspect[n.tree] = None
+        elif self._subs:
+            self._emit(EventKind.RETRY, n, primitive=spec.name,
+                       reason=n.reason or f"{n.post_text} still false", data={"attempt": n.attempts})
+
+    def _check_stuck(self) -> None:
+        suspects, self._suspect = self._suspect, {}
+        for tree in suspects:
+            if tree.status != "active":
+                continue
+            busy = any(
+                n.job is not None or n in self._ready or n.waiting_for is not None
+                for n in tree.nodes()
+            )
+            if not busy and not self._marked and not self.world.dirty:
+                tree.status = "failed"
+                if self._subs:
+                    failed = [n.path for n in tree.nodes() if n.failed]
+                    self._emit(EventKind.TREE_FAILED, tree.root, reason="no node can progress",
+                               data={"failed": failed})
+                self.deallocate(tree, "failed")
+
+    # ------------------------------------------------------------ dispatch
+
+    def _unwait(self, n: Node) -> None:
+        lst = self._waiting.get(n.waiting_for)  # type: ignore[arg-type]
+        if lst is not None:
+            try:
+                lst.remove(n)
+            except ValueError:
+                pass
+        n.waiting_for = None
+
+    def _wait(self, n: Node, resource: str) -> None:
+        lst = self._waiting.setdefault(resource, [])
+        k = _key(n)
+        lo, hi = 0, len(lst)
+        while lo < hi:  # insort by tree order
+            mid = (lo + hi) // 2
+            if _key(lst[mid]) < k:
+                lo = mid + 1
+            else:
+                hi = mid
+        lst.insert(lo, n)
+        n.waiting_for = resource
+        self._refresh(n)
+
+    def _dispatch(self) -> None:
+        holders = self._holders
+        while True:
+            for r in list(self._released):
+                del self._released[r]
+                lst = self._waiting.get(r)
+                if r not in holders and lst:
+                    n = lst.pop(0)
+                    n.waiting_for = None
+                    self._ready[n] = None
+            if not self._ready:
+                return
+            batch = sorted(self._ready, key=_key) if len(self._ready) > 1 else list(self._ready)
+            self._ready = {}
+            woken: list[str] = []
+            for n in batch:
+                if n.job is not None or n.tree.status != "active":
+                    continue
+                if n.state is not ENABLED and n.state is not WAITING:
+                    continue
+                blocker = next((r for r in n.prim.resources if r in holders), None)
+                if blocker is not None:
+                    was = n.waiting_for
+                    self._wait(n, blocker)
+                    if was is None:
+                        woken.extend(r for r in n.prim.resources if r not in holders)
+                else:
+                    self._start(n)
+            # A free resource whose first waiter was blocked elsewhere goes to the next one.
+            again = [r for r in woken if r not in holders and self._waiting.get(r)]
+            if not again:
+                return
+            for r in again:
+                self._released[r] = None
+
+    def _start(self, n: Node) -> None:
+        spec: PrimitiveSpec = n.prim
+        ctx = Context(self, n, spec, n.attempts + 1)
+        job = Job(n, spec, ctx, self.ticks)
+        for r in spec.resources:
+            self._holders[r] = n
+        n.job = job
+        n.waiting_for = None
+        self._jobs[n] = job
+        self._refresh(n)
+        if self._subs:
+            self._emit(EventKind.STARTED, n, primitive=spec.name,
+                       data={"attempt": ctx.attempt, "resources": list(spec.resources)})
+        try:
+            result = spec.fn(ctx)
+        except Exception as e:  # a primitive's exception fails its node, not the executive
+            self._end(job, "error", f"{type(e).__name__}: {e}")
+            return
+        if inspect.isgenerator(result):
+            job.gen = result
+            self._step(job)
+        elif inspect.iscoroutine(result):
+            loop = self._event_loop()
+            job.task = loop.create_task(result)
+        else:
+            self._finish_value(job, result)
+
+    def _finish_value(self, job: Job, value: Any) -> None:
+        if value is None or value is True:
+            self._end(job, "ok")
+        elif value is False:
+            self._end(job, "false", "primitive returned False")
+        else:
+            self._end(job, "error",
+                      f"primitive returned {type(value).__name__} {value!r}; "
+                      "return None, True or False (or yield to take several ticks)")
+
+    def _step(self, job: Job) -> None:
+        try:
+            y = job.gen.send(None)
+        except StopIteration as stop:
+            self._finish_value(job, stop.value)
+            return
+        except Exception as e:
+            self._end(job, "error", f"{type(e).__name__}: {e}")
+            return
+        if y is None:
+            job.wake = 0.0
+        elif isinstance(y, int | float) and not isinstance(y, bool) and y >= 0:
+            job.wake = self.clock.now() + y
+        else:
+            job.gen.close()
+            self._end(job, "error",
+                      f"primitive yielded {type(y).__name__} {y!r}; yield nothing (one tick) "
+                      "or a number of seconds to wait")
+
+    def _step_jobs(self) -> None:
+        now = self.clock.now()
+        tick = self.ticks
+        has_async = False
+        for job in list(self._jobs.values()):
+            if job.node.job is not job:
+                continue
+            if job.gen is not None:
+                if job.tick != tick and job.wake <= now:
+                    self._step(job)
+            elif job.task is not None:
+                has_async = True
+        if has_async:
+            loop = self._event_loop()
+            loop.call_soon(loop.stop)
+            loop.run_forever()
+            self._collect_async()
+
+    def _collect_async(self) -> None:
+        for job in list(self._jobs.values()):
+            task = job.task
+            if task is not None and task.done():
+                if task.cancelled():
+                    self._end(job, "error", "coroutine was cancelled")
+                elif task.exception() is not None:
+                    e = task.exception()
+                    self._end(job, "error", f"{type(e).__name__}: {e}")
+                else:
+                    self._finish_value(job, task.result())
+
+    def _end(self, job: Job, outcome: str, detail: str | None = None) -> None:
+        n = job.node
+        if self._jobs.get(n) is job:
+            del self._jobs[n]
+        n.job = None
+        for r in job.spec.resources:
+            if self._holders.get(r) is n:
+                del self._holders[r]
+                self._released[r] = None
+        n.reason = detail
+        if self._subs:
+            self._emit(EventKind.FINISHED, n, primitive=job.spec.name, reason=detail,
+                       data={"outcome": outcome})
+        self._ended[n] = outcome
+        self._marked[n] = None
+        if n.tree in self._suspect or any(m.failed for m in n.tree.root.walk() if m.concrete):
+            self._suspect[n.tree] = None
+
+    def _cancel(self, n: Node, reason: str) -> None:
+        job = n.job
+        if job is None:
+            return
+        del self._jobs[n]
+        n.job = None
+        job.ctx._cancelled = True
+        problem = None
+        if job.gen is not None:
+            try:
+                job.gen.close()
+            except Exception as e:
+                problem = f"{type(e).__name__}: {e}"
+        if job.task is not None and not job.task.done():
+            job.task.cancel()
+            loop = self._event_loop()
+            loop.call_soon(loop.stop)
+            loop.run_forever()
+        hook = job.spec.on_cancel
+        if hook is not None:
+            try:
+                hook(job.ctx)
+            except Exception as e:
+                problem = f"cancel hook raised {type(e).__name__}: {e}"
+        for r in job.spec.resources:
+            if self._holders.get(r) is n:
+                del self._holders[r]
+                self._released[r] = None
+        if self._subs:
+            self._emit(EventKind.CANCELLED, n, primitive=job.spec.name, reason=reason,
+                       data={"problem": problem} if problem else None)
+        self._marked[n] = None
+
+    def _event_loop(self) -> asyncio.AbstractEventLoop:
+        if self._loop is None:
+            self._loop = asyncio.new_event_loop()
+        return self._loop
+
+    # ------------------------------------------------------------ running
+
+    @property
+    def busy(self) -> bool:
+        """Whether the next tick has something to do right away."""
+        return bool(
+            self._marked or self._ready or self._released or self._ended or self.world.dirty
+            or any(j.gen is not None and j.wake <= self.clock.now() for j in self._jobs.values())
+        )
+
+    def run(self, max_ticks: int | None = None, until: Callable[[], bool] | None = None) -> RunResult:
+        """Tick until every tree is accomplished or failed (or ``until()``, or ``max_ticks``).
+
+        With a simulated clock, idle stretches (every primitive waiting for a future
+        moment) are skipped by jumping the clock; on the wall clock they are slept.
+        """
+        start_ticks = self.ticks
+        done_before = len(self.finished_trees)
+        stalled = False
+        while self.trees and (max_ticks is None or self.ticks - start_ticks < max_ticks):
+            if until is not None and until():
+                break
+            self.tick()
+            if self.busy or not self.trees:
+                continue
+            wake = self._next_wake()
+            if wake is None:
+                if any(j.task is not None for j in self._jobs.values()):
+                    self._await_async()
+                    continue
+                if self.sensors:
+                    continue
+                stalled = True
+                break
+            now = self.clock.now()
+            if wake > now:
+                self.clock.advance(wake - now)
+        finished = self.finished_trees[done_before:]
+        return RunResult(
+            ticks=self.ticks - start_ticks,
+            time=self.clock.now(),
+            accomplished=[t.task for t in finished if t.status == "accomplished"],
+            failed=[t.task for t in finished if t.status == "failed"],
+            remaining=[t.task for t in self.trees.values()],
+            stalled=stalled,
+        )
+
+    def _next_wake(self) -> float | None:
+        wakes = [j.wake for j in self._jobs.values() if j.gen is not None]
+        if self._sensor_wake is not None:
+            wakes.append(self._sensor_wake)
+        return min(wakes) if wakes else None
+
+    def _await_async(self, timeout: float = 0.05) -> None:
+        tasks = [j.task for j in self._jobs.values() if j.task is not None]
+        loop = self._event_loop()
+        loop.run_until_complete(
+            asyncio.wait(tasks, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)
+        )
+        self._collect_async()
+
+    def close(self) -> None:
+        """Cancel everything and release the event loop."""
+        for tree in list(self.trees.values()):
+            self.deallocate(tree, "closed")
+        if self._loop is not None:
+            self._loop.close()
+            self._loop = None
+
+    def __enter__(self) -> Executive:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------ looking
+
+    def nodes(self) -> Iterable[Node]:
+        for tree in self.trees.values():
+            yield from tree.nodes()
+
+    @property
+    def holders(self) -> dict[str, str]:
+        """resource → path of the node holding it."""
+        return {r: n.path for r, n in self._holders.items()}
+
+    @property
+    def running(self) -> list[Node]:
+        return list(self._jobs)
+
+    @property
+    def live_nodes(self) -> int:
+        return sum(t.size for t in self.trees.values())
