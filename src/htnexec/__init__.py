@@ -51,6 +51,7 @@ __all__ = [
     "Tree",
     "WallClock",
     "World",
+    "WorldError",
     "primitive",
 ]
 __version__ = "0.1.0"

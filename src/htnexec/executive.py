@@ -77,7 +77,8 @@ class Executive:
     """Allocates tasks as live trees and executes them through backends.
 
     >>> repo = Repository.from_text("schema(hello(X), <>, X.greeted).")
-    >>> ex = Executive(repo, backends=[{"hello": lambda ctx: ctx.world.set(ctx.args[0], "greeted", True)}])
+    >>> greet = lambda ctx: ctx.world.set(ctx.args[0], "greeted", True)
+    >>> ex = Executive(repo, backends=[{"hello": greet}])
     >>> tree = ex.allocate("hello(world)")
     >>> ex.run(max_ticks=10).ok, tree.root.state.value
     (True, 'accomplished')
@@ -165,9 +166,10 @@ class Executive:
                 searched = ", ".join(b.label for b in self.backends) or "none given"
                 raise BackendError(
                     f"task {tree.task}: no backend provides primitive {s.name!r} "
-                    f"(concrete schema at {s.span.file}:{s.span.line}); backends searched: {searched}"
+                    f"(concrete schema at {s.span.file}:{s.span.line}); "
+                    f"backends searched: {searched}"
                 )
-            for e in s.entries:
+            for e in reversed(s.entries):  # depth first in subtask order: report the first
                 child = self.repo.schemata.get(e.call.signature)
                 if child is not None and child.signature not in seen:
                     seen.add(child.signature)
@@ -278,7 +280,11 @@ class Executive:
             data = self.world.data
             for n in batch:
                 pre = n.pre
-                n.pre_ok = True if pre is None else pre.fn(data, n.parent.ents, n.parent.vals)  # type: ignore[union-attr]
+                if pre is None:
+                    n.pre_ok = True
+                else:
+                    p = n.parent
+                    n.pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
                 n.post_ok = n.plan.post.fn(data, n.ents, n.vals)
             for n in batch:
                 if n.tree.status == "active":
@@ -400,7 +406,8 @@ class Executive:
             self._suspect[n.tree] = None
         elif self._subs:
             self._emit(EventKind.RETRY, n, primitive=spec.name,
-                       reason=n.reason or f"{n.post_text} still false", data={"attempt": n.attempts})
+                       reason=n.reason or f"{n.post_text} still false",
+                       data={"attempt": n.attempts})
 
     def _check_stuck(self) -> None:
         suspects, self._suspect = self._suspect, {}
@@ -631,7 +638,9 @@ class Executive:
             or any(j.gen is not None and j.wake <= self.clock.now() for j in self._jobs.values())
         )
 
-    def run(self, max_ticks: int | None = None, until: Callable[[], bool] | None = None) -> RunResult:
+    def run(
+        self, max_ticks: int | None = None, until: Callable[[], bool] | None = None
+    ) -> RunResult:
         """Tick until every tree is accomplished or failed (or ``until()``, or ``max_ticks``).
 
         With a simulated clock, idle stretches (every primitive waiting for a future

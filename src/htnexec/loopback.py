@@ -15,7 +15,9 @@ from .language import And, BoolLit, Compare, Condition, Const, Not, Or, Ref, Var
 __all__ = ["Loopback", "primitives"]
 
 
-def _ref_key(r: Ref, params: tuple[str, ...], vals: tuple[Any, ...]) -> tuple[str, str, tuple[str, ...]]:
+def _ref_key(
+    r: Ref, params: tuple[str, ...], vals: tuple[Any, ...]
+) -> tuple[str, str, tuple[str, ...]]:
     base = r.base
     if isinstance(base, Var):
         v = vals[params.index(base.name)]
@@ -46,14 +48,16 @@ def _satisfy(ctx: Context, c: Condition, want: bool = True) -> None:
         _write(ctx, c, want)
     elif isinstance(c, Not):
         _satisfy(ctx, c.operand, not want)
-    elif isinstance(c, And) and want or isinstance(c, Or) and not want:
+    elif (isinstance(c, And) and want) or (isinstance(c, Or) and not want):
         for item in c.items:
             _satisfy(ctx, item, want)
     elif isinstance(c, And | Or):
         _satisfy(ctx, c.items[0], want)
-    elif isinstance(c, Compare) and isinstance(c.left, Ref) and isinstance(c.right, Const):
-        if (c.op == "==") == want:
-            _write(ctx, c.left, c.right.value)
+    elif (
+        isinstance(c, Compare) and isinstance(c.left, Ref) and isinstance(c.right, Const)
+        and (c.op == "==") == want
+    ):
+        _write(ctx, c.left, c.right.value)
 
 
 def _make(name: str) -> PrimitiveSpec:
