@@ -102,7 +102,7 @@ class CompiledCondition:
         return format_condition(ground(self.source, env))
 
     def __call__(self, data: WorldData, ents: Args, vals: Args) -> bool:
-        return self.fn(data, ents, vals)
+        return bool(self.fn(data, ents, vals))
 
 
 def _bare(v: str) -> bool:
@@ -154,7 +154,8 @@ def _compile(c: Condition, index: dict[str, int]) -> Fn:
         if not rest and isinstance(base, Var):
             i = index[base.name]
             # The hot path: ``Box.taken``. A missing value reads as None → false.
-            return lambda d, e, v: bool(d.get(e[i], _EMPTY).get(attr))
+            # Compiled functions return *truthy* values; __call__ makes them bool.
+            return lambda d, e, v: d.get(e[i], _EMPTY).get(attr)
         get = _getter(c, index)
         return lambda d, e, v: bool(get(d, e, v))
     if isinstance(c, Compare):
@@ -189,4 +190,4 @@ def _compile(c: Condition, index: dict[str, int]) -> Fn:
 
 def evaluate(c: Condition, data: WorldData) -> bool:
     """Evaluate a grounded condition (no variables left) against world data."""
-    return _compile(c, {})(data, (), ())
+    return bool(_compile(c, {})(data, (), ()))

@@ -254,10 +254,49 @@ class Executive:
             self.clock.advance(step)
 
     def reevaluate(self) -> None:
-        """Re-evaluate every condition of every live node (normally never needed)."""
-        for tree in self.trees.values():
-            for n in tree.nodes():
-                self._marked[n] = None
+        """Re-evaluate every condition of every live node (normally never needed).
+
+        One walk in tree order (parents before children), states computed inline;
+        only a node whose state changes goes through the full refresh.
+        """
+        data = self.world.data
+        refresh = self._refresh
+        for tree in list(self.trees.values()):
+            stack = [tree.root]
+            pop, extend = stack.pop, stack.extend
+            while stack:
+                n = pop()
+                pre = n.pre
+                if pre is None:
+                    pre_ok = True
+                elif pre.constant is not None:
+                    pre_ok = pre.constant
+                else:
+                    p = n.parent
+                    pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
+                n.pre_ok = pre_ok
+                post_ok = n.post_ok = n.plan.post.fn(data, n.ents, n.vals)
+                if post_ok:
+                    new = ACCOMPLISHED
+                elif n.failed:
+                    new = FAILED
+                else:
+                    p = n.parent
+                    en = pre_ok and (p is None or p.state is ENABLED)
+                    job = n.job
+                    if job is not None and (en or not job.spec.preemptible):
+                        new = RUNNING
+                    elif en:
+                        new = ENABLED if n.waiting_for is None else WAITING
+                    else:
+                        new = DISABLED
+                if new is not n.state:
+                    refresh(n)
+                    if tree.status != "active":
+                        break
+                kids = n.children
+                if kids:
+                    extend(reversed(kids))
         self._evaluate()
 
     def _evaluate(self) -> None:

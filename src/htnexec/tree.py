@@ -227,7 +227,7 @@ class Tree:
 
     _serials = itertools.count(1)
 
-    __slots__ = ("id", "repo", "root", "status", "task", "size")
+    __slots__ = ("id", "repo", "root", "size", "status", "task")
 
     def __init__(self, repo: Repository, task: str, tree_id: int | None = None) -> None:
         schema, vals = repo.resolve(task)
@@ -250,7 +250,10 @@ class Tree:
             vals = tuple(
                 node.vals[a] if isinstance(a, int) else a.value for a in plan.child_args[k]
             )
-            child = Node(self, node, k, self.repo.plan(child_schema), vals, plan.pres[k])
+            pre = plan.pres[k]
+            # An edge that is always true needs no evaluation: store it as "no condition".
+            child = Node(self, node, k, self.repo.plan(child_schema), vals,
+                         None if pre.constant is True else pre)
             sig = child_schema.signature
             for anc in child.ancestors():
                 if anc.plan.schema.signature == sig:
