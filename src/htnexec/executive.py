@@ -699,8 +699,11 @@ class Executive:
                 if any(j.task is not None for j in self._jobs.values()):
                     self._await_async()
                     continue
-                if self.sensors:
+                if self.sensors and not self.clock.simulated:
+                    self.clock.advance(0.01)  # a sensor may bring news: poll, don't spin
                     continue
+                # In simulation nothing can change without time passing, and nobody
+                # asked for time to pass (a sensor that wants to be polled returns a wake).
                 stalled = True
                 break
             now = self.clock.now()

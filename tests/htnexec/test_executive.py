@@ -412,3 +412,24 @@ def test_world_round_trips_json_and_reports_bad_shapes(tmp_path):
     p.write_text("{nope")
     with pytest.raises(WorldError, match=r"w.json:1:2: not valid JSON"):
         World.load(p)
+
+
+def test_a_sensor_with_a_wake_time_lets_the_simulated_clock_jump():
+    repo = Repository.from_text("schema(serve(R), <(answer(R), R.asked)>, R.answered).\n"
+                                "schema(answer(R), <>, R.answered).")
+
+    class Requests:  # a request arrives at t = 30 s of simulated time
+        def sense(self, ex):
+            if ex.clock.now() >= 30.0:
+                ex.world.set("r1", "asked", True)
+                return None
+            return 30.0
+
+    def answer(ctx):
+        ctx.world.set(ctx.args[0], "answered", True)
+
+    ex = Executive(repo, backends=[Requests(), {"answer": answer}], clock=SimClock())
+    ex.allocate("serve(r1)")
+    result = ex.run(max_ticks=100)
+    assert result.ok and result.ticks < 10
+    assert result.time == pytest.approx(30.0)
