@@ -433,3 +433,45 @@ def test_a_sensor_with_a_wake_time_lets_the_simulated_clock_jump():
     result = ex.run(max_ticks=100)
     assert result.ok and result.ticks < 10
     assert result.time == pytest.approx(30.0)
+
+
+def test_cancelling_closes_coroutines_and_calls_the_cancel_hook():
+    import asyncio
+
+    repo = Repository.from_text("""
+        schema(job(X), <(talk(X), X.go), (move(X), X.go)>, X.done).
+        schema(talk(X), <>, X.said).
+        schema(move(X), <>, X.moved).
+    """)
+    seen = []
+
+    async def talk(ctx):
+        try:
+            await asyncio.sleep(3600)
+        except asyncio.CancelledError:
+            seen.append("coroutine cancelled")
+            raise
+
+    def rest_arm(ctx):
+        seen.append(f"arm at rest after {ctx.node.call}")
+
+    @primitive(resources=("arm",), on_cancel=rest_arm)
+    def move(ctx):
+        while True:
+            yield
+
+    ex, rec = executive(repo, [{"talk": talk}, [move]])
+    ex.world.set("x", "go", True)
+    ex.allocate("job(x)")
+    for _ in range(3):
+        ex.tick()
+    ex.world.set("x", "go", False)
+    ex.tick()
+    assert sorted(seen) == ["arm at rest after move(x)", "coroutine cancelled"]
+    reasons = {e.path.rsplit("/", 1)[1]: e.reason for e in rec.of(EventKind.CANCELLED)}
+    assert reasons == {
+        "talk(x)": "disabled: precondition x.go of talk(x) is false",
+        "move(x)": "disabled: precondition x.go of move(x) is false",
+    }
+    assert ex.holders == {}
+    ex.close()
