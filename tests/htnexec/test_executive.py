@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import gc
-import tracemalloc
+import sys
 
 import pytest
 
@@ -282,17 +282,16 @@ def test_recursive_task_runs_ten_thousand_iterations_in_bounded_memory():
     ex.subscribe(count_loops)
     tree = ex.allocate("count(a, b)")
     sizes = []
-    tracemalloc.start()
     for _ in range(20):
         ex.run(max_ticks=1000)
         gc.collect()
-        sizes.append((tree.size, tracemalloc.get_traced_memory()[0]))
-    tracemalloc.stop()
+        # allocated memory blocks: a cheap, exact count of live Python allocations
+        sizes.append((tree.size, sys.getallocatedblocks()))
     assert ex.world.get("a", "n") >= 5000 and ex.world.get("b", "n") >= 5000
     assert loops[0] >= 5000  # count(a, b) re-armed through its back-edge each round
     assert max(s for s, _ in sizes) <= 5  # never more than count/bump/count/bump/loop
     growth = sizes[-1][1] - sizes[2][1]
-    assert growth < 200_000, f"memory grew by {growth} bytes over the iterations"
+    assert growth < 500, f"{growth} more memory blocks after 17,000 more ticks"
 
 
 def test_two_seeded_runs_give_identical_event_logs(repo):
