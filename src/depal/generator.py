@@ -28,7 +28,7 @@ class PalletSpec:
     height_z: float = 1.0
     front_x: float = 0.9
     """x of the load's face nearest the robot; the load spans y in ±width_y/2."""
-    footprint: tuple[float, float] = (0.2, 0.6)
+    footprint: tuple[float, float] = (0.25, 0.6)
     """Smallest and largest side of a case footprint."""
     split_chance: float = 0.5
     """Chance a cell that could hold two cases is split even though one would fit."""

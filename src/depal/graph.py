@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import networkx as nx
 import numpy as np
 
-from depal.geometry import OVERLAP_MIN, STACK_GAP, extents, grid_pairs, interval_overlap
+from depal.geometry import OVERLAP_MIN, SMALL, STACK_GAP, extents, grid_pairs, interval_overlap
 
 if TYPE_CHECKING:
     from depal.models import Box
@@ -34,10 +34,15 @@ class DependencyGraph:
 
     __slots__ = ("boxes", "graph", "hi", "index", "lo")
 
-    def __init__(self, boxes: Sequence[Box], edges: list[tuple[int, int, str]]) -> None:
+    def __init__(
+        self,
+        boxes: Sequence[Box],
+        edges: list[tuple[int, int, str]],
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         self.boxes = tuple(boxes)
         self.index = {b.id: i for i, b in enumerate(self.boxes)}
-        self.lo, self.hi = extents(self.boxes) if self.boxes else (np.empty((0, 3)),) * 2
+        self.lo, self.hi = bounds if bounds is not None else extents(self.boxes)
         graph: nx.DiGraph = nx.DiGraph()
         ids = [b.id for b in self.boxes]
         graph.add_nodes_from(ids)
@@ -63,7 +68,7 @@ class DependencyGraph:
         return any(k == OCCLUSION for k in self._out_kinds(box_id))
 
     def covered_from_above(self, box_id: str) -> bool:
-        """Whether any box overlaps the column above this one's top face (blocks a vertical approach)."""
+        """Whether a box overlaps the column above this one's top (blocks a vertical approach)."""
         i = self.index[box_id]
         lo, hi = self.lo, self.hi
         above = hi[:, 2] > hi[i, 2] + OVERLAP_MIN
@@ -75,38 +80,71 @@ class DependencyGraph:
         return [d["kind"] for d in self.graph.succ[box_id].values()]
 
 
-def build_graph(boxes: Sequence[Box]) -> DependencyGraph:
-    """G by spatial hashing: candidate pairs share a grid cell in the plane that matters."""
-    if len(boxes) < 2:
+def build_graph(boxes: Sequence[Box], dense_up_to: int = SMALL) -> DependencyGraph:
+    """G in better than quadratic time: candidate pairs share a grid cell in the plane that matters.
+
+    Rest candidates share an x–y cell, occlusion candidates a y–z cell; for a few boxes
+    (≤ ``dense_up_to``) every pair is tested at once with numpy instead, which is faster.
+    """
+    n = len(boxes)
+    if n < 2:
         return DependencyGraph(boxes, [])
     lo, hi = extents(boxes)
+    (lox, loy, loz), (hix, hiy, hiz) = lo.T.copy(), hi.T.copy()
+    if n <= dense_up_to:
+        return DependencyGraph(boxes, _dense_edges(lox, loy, loz, hix, hiy, hiz), (lo, hi))
     edges: list[tuple[int, int, str]] = []
-
-    # rests on: candidates share an x–y cell; b2 (head) rests on b1 (tail)
-    b1, b2 = grid_pairs(lo[:, :2], hi[:, :2])
-    over = np.minimum(hi[b1, :2], hi[b2, :2]) - np.maximum(lo[b1, :2], lo[b2, :2])
+    # b2 (head) rests on b1 (tail): hashed in 3-D, the z extents grown by half the stacking
+    # gap so that boxes a gap apart still share a cell, but not boxes layers apart
+    grow = np.array([0.0, 0.0, STACK_GAP / 2])
+    b1, b2 = grid_pairs(lo - grow, hi + grow)
     rest = (
-        (np.abs(lo[b2, 2] - hi[b1, 2]) <= STACK_GAP)
-        & (over[:, 0] > OVERLAP_MIN)
-        & (over[:, 1] > OVERLAP_MIN)
+        (np.abs(loz[b2] - hiz[b1]) <= STACK_GAP)
+        & (np.minimum(hix[b1], hix[b2]) - np.maximum(lox[b1], lox[b2]) > OVERLAP_MIN)
+        & (np.minimum(hiy[b1], hiy[b2]) - np.maximum(loy[b1], loy[b2]) > OVERLAP_MIN)
     )
     edges += [(i, j, REST) for i, j in zip(b1[rest].tolist(), b2[rest].tolist(), strict=True)]
-
-    # occludes: candidates share a y–z cell; b2 (head) is wholly in front of b1 (tail)
+    # b2 (head) is wholly in front of b1 (tail)
     b1, b2 = grid_pairs(lo[:, 1:], hi[:, 1:])
-    over = np.minimum(hi[b1, 1:], hi[b2, 1:]) - np.maximum(lo[b1, 1:], lo[b2, 1:])
     front = (
-        (hi[b2, 0] <= lo[b1, 0] + OVERLAP_MIN)
-        & (over[:, 0] > OVERLAP_MIN)
-        & (over[:, 1] > OVERLAP_MIN)
+        (hix[b2] <= lox[b1] + OVERLAP_MIN)
+        & (np.minimum(hiy[b1], hiy[b2]) - np.maximum(loy[b1], loy[b2]) > OVERLAP_MIN)
+        & (np.minimum(hiz[b1], hiz[b2]) - np.maximum(loz[b1], loz[b2]) > OVERLAP_MIN)
     )
-    edges += [(i, j, OCCLUSION) for i, j in zip(b1[front].tolist(), b2[front].tolist(), strict=True)]
-    return DependencyGraph(boxes, edges)
+    edges += [
+        (i, j, OCCLUSION) for i, j in zip(b1[front].tolist(), b2[front].tolist(), strict=True)
+    ]
+    return DependencyGraph(boxes, edges, (lo, hi))
+
+
+def _dense_edges(
+    lox: np.ndarray,
+    loy: np.ndarray,
+    loz: np.ndarray,
+    hix: np.ndarray,
+    hiy: np.ndarray,
+    hiz: np.ndarray,
+) -> list[tuple[int, int, str]]:
+    """All pairs at once as n × n matrices, row i = tail b1, column j = head b2."""
+
+    def overlaps(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        shared = np.minimum(hi[:, None], hi[None, :]) - np.maximum(lo[:, None], lo[None, :])
+        return shared > OVERLAP_MIN
+
+    over_x, over_y, over_z = overlaps(lox, hix), overlaps(loy, hiy), overlaps(loz, hiz)
+    other = ~np.eye(len(lox), dtype=bool)
+    rest = (np.abs(loz[None, :] - hiz[:, None]) <= STACK_GAP) & over_x & over_y & other
+    front = (hix[None, :] <= lox[:, None] + OVERLAP_MIN) & over_y & over_z & other
+    tails, heads = (a.tolist() for a in np.nonzero(rest))
+    edges = [(i, j, REST) for i, j in zip(tails, heads, strict=True)]
+    tails, heads = (a.tolist() for a in np.nonzero(front))
+    edges += [(i, j, OCCLUSION) for i, j in zip(tails, heads, strict=True)]
+    return edges
 
 
 def build_graph_naive(boxes: Sequence[Box]) -> DependencyGraph:
     """G by trying all n(n−1) ordered pairs: the definition, written out, for reference."""
-    lo, hi = (a.tolist() for a in extents(boxes)) if boxes else ([], [])
+    lo, hi = (a.tolist() for a in extents(boxes))
     edges: list[tuple[int, int, str]] = []
     n = len(boxes)
     for i in range(n):  # tail b1

@@ -10,20 +10,26 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from depal.errors import DataError
 
+if TYPE_CHECKING:
+    from depal.graph import DependencyGraph
+
 __all__ = [
     "Box",
     "BoxScore",
+    "BoxScoreJSON",
     "GraspMode",
     "Pallet",
     "Request",
+    "SelectionJSON",
     "SelectionResult",
     "load_pallet",
     "make_requests",
@@ -87,26 +93,80 @@ class Request(BaseModel):
     arrival: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
 
 
-class BoxScore(BaseModel):
-    """One box's scores in one selection: h (position), l (requests), s (Eq. 3)."""
+@dataclass(frozen=True, slots=True)
+class BoxScore:
+    """One box's scores in one selection: h (position), l (requests), s (Eq. 3).
+
+    A plain dataclass, not a pydantic model: Algorithm 1 makes one per box per call, and
+    at 1,000 boxes pydantic's construction alone would cost half the 20 ms budget.
+    """
 
     id: str
     h: float
     l: float  # noqa: E741  (the paper's name)
     s: float
-    graspable: bool | None = Field(description="None when Algorithm 1 did not need to check")
-    grasp: GraspMode | None = Field(default=None, exclude=True)
+    graspable: bool | None
+    """None when Algorithm 1 stopped before checking this box."""
+    grasp: GraspMode | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"id": self.id, "h": self.h, "l": self.l, "s": self.s, "graspable": self.graspable}
 
 
-class SelectionResult(BaseModel):
-    """One run of Algorithm 1; ``model_dump()`` is the ``depal select --json`` contract."""
+@dataclass(frozen=True, slots=True)
+class SelectionResult:
+    """One run of Algorithm 1; :meth:`to_json` is the ``depal select --json`` contract."""
 
     w: float
     boxes: list[BoxScore]
+    order: list[str]
+    """Every box by decreasing s, ties by id."""
+    selected: str | None
+    """The first graspable box in ``order``; None when none is."""
+    grasp: GraspMode | None = None
+    graph: DependencyGraph | None = field(default=None, repr=False, compare=False)
+    """G over the boxes; its edges are listed only when asked for (sorting them costs)."""
+
+    @property
+    def edges(self) -> list[tuple[str, str]]:
+        """G's edges ``(b1, b2)``, b2 on or in front of b1, sorted."""
+        return self.graph.edges() if self.graph is not None else []
+
+    def score(self, box_id: str) -> BoxScore:
+        return next(b for b in self.boxes if b.id == box_id)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "w": self.w,
+            "boxes": [b.to_json() for b in self.boxes],
+            "edges": [list(e) for e in self.edges],
+            "order": list(self.order),
+            "selected": self.selected,
+        }
+
+
+class BoxScoreJSON(BaseModel):
+    """One entry of ``boxes`` in the ``depal select --json`` output."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    id: str
+    h: float
+    l: float  # noqa: E741
+    s: float
+    graspable: bool | None
+
+
+class SelectionJSON(BaseModel):
+    """The ``depal select --json`` contract (DESIGN §5); ``depal schema selection`` prints it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    w: float
+    boxes: list[BoxScoreJSON]
     edges: list[tuple[str, str]]
     order: list[str]
     selected: str | None
-    grasp: GraspMode | None = Field(default=None, exclude=True)
 
 
 # --- reading files ------------------------------------------------------------------------
@@ -160,7 +220,9 @@ def _problems(exc: ValidationError, data: object, collection: str, noun: str) ->
             subject = f"{noun} {name}" if isinstance(name, str) and name else f"{noun} #{index + 1}"
         else:
             subject, rest = "pallet" if noun == "box" else "requests", loc
-        if error["type"] == "missing":
+        if error["type"] == "missing" and rest and isinstance(rest[-1], int):
+            problems.append(f"{subject}: {_path(rest[:-1])} must have 3 items")  # x, y, z
+        elif error["type"] == "missing":
             problems.append(f"{subject}: missing field '{_path(rest)}'")
         elif error["type"] == "extra_forbidden":
             problems.append(f"{subject}: unknown field '{_path(rest)}'")
@@ -188,14 +250,16 @@ def load_pallet(path: str | Path) -> Pallet:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise DataError(f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})") from None
+        raise DataError(
+            f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
     return parse_pallet(data)
 
 
 def make_requests(
     requests: Iterable[Request] | Mapping[str, float] | Iterable[tuple[str, float]],
 ) -> list[Request]:
-    """Requests from models, a ``{box: priority}`` mapping or pairs; bad priorities are DataError."""
+    """Requests from models, a ``{box: priority}`` mapping or pairs; DataError if out of range."""
     if isinstance(requests, Mapping):
         requests = list(requests.items())
     out: list[Request] = []

@@ -66,7 +66,7 @@ def select(
                 break
 
     scores = [
-        BoxScore.model_construct(
+        BoxScore(
             id=b.id,
             h=h[b.id],
             l=l_of[b.id],
@@ -76,11 +76,11 @@ def select(
         )
         for b in box_list
     ]
-    return SelectionResult.model_construct(
+    return SelectionResult(
         w=w,
         boxes=scores,
-        edges=graph.edges(),
         order=order,
         selected=selected,
         grasp=modes.get(selected) if selected is not None else None,
+        graph=graph,
     )

@@ -35,8 +35,10 @@ class PillarCounter:
     def __init__(self, boxes: Sequence[Box]) -> None:
         self.index = {b.id: i for i, b in enumerate(boxes)}
         n = len(boxes)
-        lo, hi = extents(boxes) if n else (np.empty((0, 3)),) * 2
-        over = np.minimum(hi[:, None, :], hi[None, :, :]) - np.maximum(lo[:, None, :], lo[None, :, :])
+        lo, hi = extents(boxes)
+        over = np.minimum(hi[:, None, :], hi[None, :, :]) - np.maximum(
+            lo[:, None, :], lo[None, :, :]
+        )
         ox, oy, oz = over[..., 0], over[..., 1], over[..., 2]
         facing = ((ox > OVERLAP_MIN) & (oy >= -NEIGHBOUR_GAP)) | (
             (oy > OVERLAP_MIN) & (ox >= -NEIGHBOUR_GAP)

@@ -1,0 +1,23 @@
+"""Helpers for depal's tests: boxes written as corners, the sample pallets' folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from depal.models import Box
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "pallets"
+
+
+def box(box_id: str, lo: tuple[float, float, float], hi: tuple[float, float, float]) -> Box:
+    """A box from its lower and upper corners, which is how the cases here are drawn."""
+    size = tuple(b - a for a, b in zip(lo, hi, strict=True))
+    center = tuple((a + b) / 2 for a, b in zip(lo, hi, strict=True))
+    return Box(id=box_id, size=size, center=center)  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def examples() -> Path:
+    return EXAMPLES
