@@ -1,0 +1,176 @@
+"""The simulated cell: layout, a full pick and place, suction rules, collapses, the camera."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+pytest.importorskip("ompl")
+
+from depal.cell import Cell, CellRobot, load_layout
+from depal.models import GraspMode
+from depal.perception import VisionSystem
+
+from .conftest import box
+
+# a small pallet: two cases side by side, one on the left one, one behind
+SMALL = [
+    box("a", (1.0, -0.35, 0.0), (1.4, -0.05, 0.25)),
+    box("b", (1.0, -0.03, 0.0), (1.4, 0.27, 0.25)),
+    box("c", (1.02, -0.33, 0.25), (1.37, -0.07, 0.47)),
+    box("d", (1.45, -0.3, 0.0), (1.85, 0.1, 0.3)),
+]
+
+
+def _cell(boxes: list, seed: int = 1) -> Cell:
+    cell = Cell(seed=seed)
+    cell.load_pallet(boxes)
+    cell.settle()
+    cell.snapshot()
+    return cell
+
+
+def test_layout_is_the_papers_cell() -> None:
+    layout = load_layout()
+    (x0, x1), (y0, y1) = layout.cell.x, layout.cell.y
+    assert (x1 - x0, y1 - y0) == (5.0, 5.0)
+    kinds = [u.kind for u in layout.storage]
+    assert kinds.count("trolley") == 6 and kinds.count("shelf") == 1
+    assert all(abs(u.center[1]) > 1.0 for u in layout.storage if u.kind == "trolley")  # sides
+    shelf = next(u for u in layout.storage if u.kind == "shelf")
+    assert shelf.center[0] < -1.0  # at the rear
+    comps = layout.compartments()
+    assert len(comps) == 6 * 2 + 4 and "trolley2/1" in comps
+    for comp in comps.values():
+        # open towards the robot: the inward direction points away from the base
+        assert float(comp.inward[:2] @ comp.center[:2]) > 0
+        assert x0 < comp.center[0] < x1 and y0 < comp.center[1] < y1
+    cam = layout.camera
+    assert 0.0 < cam.position[0] < layout.pallet.center[0] - layout.pallet.size[0] / 2
+    assert cam.target[0] > cam.position[0]  # between robot and pallet, facing it
+
+
+def test_pick_from_the_top_and_place_into_a_trolley() -> None:
+    cell = _cell(SMALL)
+    robot = CellRobot(cell, speed=1.0, seed=3)
+    steps = [
+        robot.approach("c"),
+        robot.grasp(),
+        robot.to_reader(),
+    ]
+    assert all(s.ok for s in steps), [s.reason for s in steps]
+    assert cell.held is not None and cell.held.mode is GraspMode.VERTICAL
+    assert cell.reader_reads("c")
+    steps += [robot.transfer("trolley4/2"), robot.release()]
+    assert all(s.ok for s in steps), [s.reason for s in steps]
+    # the case ends inside the compartment, nothing else moved, the arm touched nothing
+    assert cell.in_compartment("c", "trolley4/2")
+    assert cell.compartment_of("c") == "trolley4/2"
+    assert cell.moved_boxes() == []
+    assert cell.robot_contacts == 0
+    assert cell.held is None
+    total = sum(s.sim_s for s in steps)
+    assert total == pytest.approx(cell.time - 1.0, abs=1.5)  # less the initial settle
+    assert 3.0 < total < 30.0
+
+
+def test_horizontal_grasp_from_the_front_face() -> None:
+    cell = _cell([box("base", (1.1, -0.25, 0.0), (1.5, 0.25, 0.3)),
+                  box("up", (1.15, -0.2, 0.3), (1.45, 0.15, 0.52))])
+    robot = CellRobot(cell, seed=1)
+    assert robot.approach("up", "horizontal").ok
+    tcp = cell.tcp_pose("horizontal")
+    assert tcp.rotation[:, 2] @ np.array([1.0, 0.0, 0.0]) > 0.999  # pad normal +x
+    assert robot.grasp().ok
+    assert robot.transfer("trolley1/2").ok and robot.release().ok
+    assert cell.in_compartment("up", "trolley1/2")
+    assert cell.moved_boxes() == []
+
+
+def test_suction_needs_the_pad_on_the_right_face() -> None:
+    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
+    robot = CellRobot(cell, seed=0)
+    assert robot.approach("a", "vertical").ok
+    # the vertical pad lies on the top face; the horizontal one is elsewhere
+    refused = cell.grasp("a", "horizontal")
+    assert not refused.ok and refused.reason is not None
+    assert cell.held is None
+    assert cell.grasp("a", "vertical").ok
+    assert cell.held is not None and cell.held.box == "a"
+    assert not cell.grasp("a", "vertical").ok  # already holding
+    # a held case follows the pad (the constraint acts in physics steps)
+    z0 = cell.box_pose("a")[0][2]
+    q = cell.arm()
+    q[1] -= 0.1  # A2 back: the flange rises
+    cell.set_arm(q)
+    cell.step(0.5)
+    assert cell.box_pose("a")[0][2] > z0 + 0.02
+    assert cell.release() == "a" and cell.held is None
+    far = Cell(seed=0)
+    far.load_pallet([box("z", (1.5, 0.4, 0.0), (1.8, 0.7, 0.2))])
+    assert not far.grasp("z", "vertical").ok  # the pad is nowhere near
+
+
+def test_collapse_is_detected_when_a_support_is_removed() -> None:
+    cell = _cell([box("under", (1.2, -0.2, 0.0), (1.6, 0.2, 0.3)),
+                  box("over", (1.25, -0.15, 0.3), (1.55, 0.15, 0.5)),
+                  box("aside", (1.2, 0.3, 0.0), (1.5, 0.6, 0.3))])
+    assert cell.moved_boxes() == []
+    cell.remove_box("under")  # as if it had been pulled out without lifting "over" first
+    cell.settle(max_s=2.0)
+    assert cell.moved_boxes() == ["over"]
+    # a handled case is not a collapse
+    cell.handled.add("over")
+    assert cell.moved_boxes() == []
+
+
+def test_same_seed_same_world() -> None:
+    poses = []
+    for _ in range(2):
+        cell = _cell(SMALL, seed=7)
+        robot = CellRobot(cell, seed=7)
+        assert robot.approach("c").ok and robot.grasp().ok
+        poses.append((cell.time, cell.arm(), {k: cell.box_pose(k)[0] for k in cell.boxes}))
+        cell.close()
+    (t1, q1, p1), (t2, q2, p2) = poses
+    assert t1 == t2 and np.array_equal(q1, q2)
+    assert all(np.array_equal(p1[k], p2[k]) for k in p1)
+
+
+def test_camera_sees_front_cases_not_hidden_ones() -> None:
+    # "hidden" stands behind "front" (taller) and under "lid", which rests on "front" only
+    cell = _cell([
+        box("front", (1.0, -0.3, 0.0), (1.4, 0.3, 0.4)),
+        box("hidden", (1.41, -0.15, 0.0), (1.71, 0.15, 0.3)),
+        box("lid", (1.0, -0.3, 0.4), (1.75, 0.3, 0.6)),
+        box("side", (1.0, -0.8, 0.0), (1.4, -0.5, 0.3)),
+    ])
+    assert cell.moved_boxes() == []
+    vision = VisionSystem.for_cell(cell, seed=0, read_chance=1.0)
+    seen = vision.perceive(cell)
+    assert seen.detected == ["front", "lid", "side"]
+    assert seen.views["hidden"].pixels == 0
+    assert seen.recognised == ["front", "lid", "side"]  # their front faces are in view
+    by_id = {b.id: b for b in seen.boxes}
+    assert set(by_id) == {"front", "lid", "side"}
+    assert np.allclose(by_id["side"].center, (1.2, -0.65, 0.15), atol=0.01)
+    never = VisionSystem.for_cell(cell, seed=0, read_chance=0.0).perceive(cell)
+    assert never.recognised == [] and never.detected == seen.detected
+    assert all(b.barcode is None for b in never.boxes)
+
+
+def test_recognition_is_seeded_and_noise_is_optional() -> None:
+    cell = _cell(SMALL)
+    runs = [VisionSystem.for_cell(cell, seed=5, read_chance=0.5, position_noise=0.01,
+                                  yaw_noise=math.radians(2)).perceive(cell) for _ in range(2)]
+    assert runs[0].recognised == runs[1].recognised
+    assert [b.center for b in runs[0].boxes] == [b.center for b in runs[1].boxes]
+    exact = VisionSystem.for_cell(cell, seed=5).perceive(cell)
+    truth = {k: cell.box_state(k).center for k in cell.boxes}
+    assert all(np.allclose(b.center, truth[b.id]) for b in exact.boxes)
+    noisy = {b.id: b.center for b in runs[0].boxes}
+    assert any(not np.allclose(noisy[k], truth[k], atol=1e-4) for k in noisy)

@@ -1,0 +1,148 @@
+"""Motion planning: collision scene, RRTConnect around a stack, time parameterisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ompl")
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+
+from depal.cell import planning_scene
+from depal.kinematics import KR60, Pose, frame_with_z
+from depal.planning import CollisionScene, JointPlanner, PlannerSettings, time_parameterise
+
+from .conftest import box
+
+# a wall of cases along the middle of the pallet, 0.9 m high, and one low case each side
+STACK = [
+    box("s1", (1.0, -0.2, 0.0), (1.6, 0.2, 0.3)),
+    box("s2", (1.0, -0.2, 0.3), (1.6, 0.2, 0.6)),
+    box("s3", (1.0, -0.2, 0.6), (1.6, 0.2, 0.9)),
+    box("left", (1.0, 0.3, 0.0), (1.4, 0.7, 0.3)),
+    box("right", (1.0, -0.7, 0.0), (1.4, -0.3, 0.3)),
+]
+DOWN = frame_with_z((0.0, 0.0, -1.0))
+
+
+@pytest.fixture(scope="module")
+def kr60() -> KR60:
+    return KR60()
+
+
+@pytest.fixture(scope="module")
+def scene(kr60: KR60) -> CollisionScene:
+    sc = planning_scene(robot=kr60)
+    sc.set_boxes(STACK)
+    return sc
+
+
+def _over(kr60: KR60, y: float, q0: np.ndarray) -> np.ndarray:
+    q = kr60.ik(Pose(DOWN, np.array([1.2, y, 0.45])), "tcp_vertical", q0=q0, seed=3)
+    assert q is not None
+    return q
+
+
+def test_path_around_a_stack_is_collision_free_at_a_fine_recheck(
+    kr60: KR60, scene: CollisionScene
+) -> None:
+    q0 = np.array([0.0, -1.2, 1.9, 0.0, 0.9, 0.0])
+    start, goal = _over(kr60, 0.5, q0), _over(kr60, -0.5, q0)
+    assert not scene.in_collision(start) and not scene.in_collision(goal)
+    assert not scene.motion_free(start, goal)  # the straight move goes through the stack
+    planner = JointPlanner(scene, kr60.lower, kr60.upper)
+    plan = planner.plan(start, goal, seed=11)
+    assert plan.ok, plan.reason
+    assert np.allclose(plan.path[0], start) and np.allclose(plan.path[-1], goal)
+    # re-check what the arm executes: the trajectory sampled at 240 Hz, each step
+    # subdivided to 2 mrad, in a scene with the true obstacles (no clearance margin)
+    exact = planning_scene(robot=kr60, margin=0.0)
+    exact.set_boxes(STACK)
+    traj = time_parameterise([plan.path], kr60.vmax, speed=1.0)
+    executed = traj.positions(1 / 240)
+    assert exact.path_free(executed, step=0.002)
+    assert exact.path_free(plan.path, step=0.002)
+
+
+def test_same_seed_same_path_and_trivial_moves_skip_search(
+    kr60: KR60, scene: CollisionScene
+) -> None:
+    q0 = np.array([0.0, -1.2, 1.9, 0.0, 0.9, 0.0])
+    start, goal = _over(kr60, 0.5, q0), _over(kr60, -0.5, q0)
+    planner = JointPlanner(scene, kr60.lower, kr60.upper)
+    a = planner.plan(start, goal, seed=4)
+    planner.plan(goal, start, seed=9)  # another query in between changes nothing
+    b = planner.plan(start, goal, seed=4)
+    assert a.ok and b.ok and np.array_equal(a.path, b.path)
+    near = start + np.array([0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
+    direct = planner.plan(start, near)
+    assert direct.ok and len(direct.path) == 2 and direct.solve_s == 0.0
+
+
+def test_invalid_queries_say_why(kr60: KR60, scene: CollisionScene) -> None:
+    planner = JointPlanner(scene, kr60.lower, kr60.upper, PlannerSettings(time_limit=0.5))
+    inside = kr60.ik(Pose(DOWN, np.array([1.3, 0.0, 0.6])), "tcp_vertical", seed=1)
+    assert inside is not None and scene.in_collision(inside)
+    plan = planner.plan(scene.home, inside)
+    assert not plan.ok and plan.reason == "goal in collision"
+    beyond = scene.home.copy()
+    beyond[1] = 1.0  # A2 stops at +35°
+    assert planner.plan(beyond, scene.home).reason == "start outside the joint limits"
+
+
+def test_margin_and_held_case(kr60: KR60) -> None:
+    sc = planning_scene(robot=kr60)  # obstacles 5 mm larger: the planning clearance
+    exact = planning_scene(robot=kr60, margin=0.0)
+    q = kr60.ik(Pose(DOWN, np.array([1.2, 0.0, 0.5])), "tcp_vertical", seed=2)
+    assert q is not None
+    pad_z = kr60.fk(q, "tcp_vertical").translation[2]
+    gap = [box("gap", (1.05, -0.15, pad_z - 0.303), (1.35, 0.15, pad_z - 0.003))]
+    sc.set_boxes(gap)
+    exact.set_boxes(gap)
+    assert sc.in_collision(q)  # 3 mm below the pad: inside the 5 mm margin
+    assert not exact.in_collision(q)
+    sc.set_boxes([box("low", (1.05, -0.15, 0.0), (1.35, 0.15, pad_z - 0.25))])
+    assert not sc.in_collision(q)
+    # a 30 cm case hanging from the pad reaches 5 cm into the low case
+    sc.set_held((0.3, 0.3, 0.3), "tcp_vertical", ((0.0, 0.0, 0.15), (0.0, 0.0, 0.0, 1.0)))
+    assert sc.in_collision(q)
+    sc.clear_held()
+    assert not sc.in_collision(q)
+
+
+def test_time_parameterisation_respects_scaled_speed_limits(kr60: KR60) -> None:
+    rng = np.random.default_rng(0)
+    # steps of 1–1.5 rad: every edge reaches full speed, even at speed 1
+    path = np.cumsum(rng.uniform(1.0, 1.5, (6, 6)) * rng.choice([-1, 1], (6, 6)), axis=0)
+    for speed in (1.0, 0.04):
+        traj = time_parameterise([path], kr60.vmax, speed)
+        dt = 1e-3 / speed
+        ts = np.arange(0.0, traj.duration, dt)
+        qs = np.array([traj.sample(t)[0] for t in ts])
+        qd = np.array([traj.sample(t)[1] for t in ts])
+        limit = kr60.vmax * speed
+        assert np.all(np.abs(np.diff(qs, axis=0)) / dt <= limit * (1 + 1e-6))
+        assert np.all(np.abs(qd) <= limit * (1 + 1e-9))
+        assert np.allclose(traj.sample(0.0)[0], path[0]) and np.allclose(traj.end, path[-1])
+        assert np.allclose(traj.sample(traj.duration + 1)[1], 0.0)
+        # every corner is taken at rest
+        for seg in traj.segments:
+            assert np.allclose(traj.sample(seg.t0)[1], 0.0, atol=1e-9)
+    # the speed fraction scales the cruising time; the 0.3 s ramps at each corner stay
+    slow = time_parameterise([path], kr60.vmax, 0.04)
+    fast = time_parameterise([path], kr60.vmax, 1.0)
+    ramps = 0.3 * len(fast.segments)
+    assert slow.duration - ramps == pytest.approx((fast.duration - ramps) / 0.04, rel=1e-9)
+    with pytest.raises(ValueError, match="speed"):
+        time_parameterise([path], kr60.vmax, 0.0)
+
+
+def test_short_move_is_a_triangle_profile(kr60: KR60) -> None:
+    path = np.array([np.zeros(6), np.full(6, 0.01)])
+    traj = time_parameterise([path], kr60.vmax, 1.0, ramp_time=0.3)
+    # 0.01 rad at A2's 1.78 rad/s (the slowest joint) takes 5.6 ms: no time to reach full speed
+    assert traj.segments[0].cruise == 0.0
+    assert traj.duration == pytest.approx(2 * math.sqrt(0.3 * 0.01 / kr60.vmax.min()), rel=1e-9)
