@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from depal.errors import DataError
+from depal.logistics_cli import LOGISTICS_HANDLERS, add_logistics_commands
 
 __all__ = ["main"]
 
@@ -103,6 +104,8 @@ def _parser() -> argparse.ArgumentParser:
     figure = plot.add_subparsers(dest="figure", required=True, metavar="FIGURE")
     priority = figure.add_parser("priority", help="h over the pallet volume (Fig. 4)")
     priority.add_argument("--out", required=True, metavar="OUT.png")
+
+    add_logistics_commands(commands)  # db, request: src/depal/logistics_cli.py
     return parser
 
 
@@ -253,6 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "schema": _cmd_schema,
         "generate": _cmd_generate,
         "plot": _cmd_plot,
+        **LOGISTICS_HANDLERS,
     }
     handler = handlers.get(args.command)
     if args.command == "experiment":
