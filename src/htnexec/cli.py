@@ -8,6 +8,7 @@ never as a traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -53,15 +54,35 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--clock", choices=["wall", "sim"], default=None,
                    help="time source (default: the backend's clock, else the wall)")
     r.add_argument("--seed", type=int, default=0)
+    _view_options(r)
 
     rp = sub.add_parser("replay", help="play an event log back")
     rp.add_argument("log", metavar="EVENTS.jsonl")
-    rp.add_argument("--speed", type=float, default=0.0,
-                    help="times real time (0: as fast as possible)")
+    rp.add_argument("--speed", type=float, default=None, metavar="X",
+                    help="times the logged clock; 0: as fast as possible "
+                         "(default: 1 on a terminal, 0 off one)")
     rp.add_argument("--at", type=float, default=None, metavar="TIME",
-                    help="show the trees as they were at this time")
-    rp.add_argument("--step", action="store_true", help="wait for Enter between events")
+                    help="show the trees as they were at this (logged clock) time")
+    rp.add_argument("--step", action="store_true",
+                    help="one event at a time: Enter for the next, c to continue, q to quit")
+    _view_options(rp)
     return p
+
+
+def _view_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("live view")
+    g.add_argument("--focus", metavar="PATTERN",
+                   help="draw only trees with a node matching PATTERN (glob or substring)")
+    g.add_argument("--active-only", action="store_true",
+                   help="draw only trees with a node running, waiting or failed")
+    g.add_argument("--height", type=int, default=None, metavar="LINES",
+                   help="the most lines the live view takes (default: the terminal's)")
+    g.add_argument("--fps", type=float, default=12.0, help="redraw rate (default 12)")
+
+
+def _view_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return {"focus": args.focus, "active_only": args.active_only, "height": args.height,
+            "fps": args.fps}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -82,6 +103,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("htnexec: interrupted", file=sys.stderr)
         return 1
     except BrokenPipeError:
+        # The reader went away (`| head`): stop quietly, without Python's flush warning.
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
 
 
@@ -137,7 +161,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
     tree.evaluate(world.data)
     fmt = args.format
     if fmt in ("svg", "png"):
-        return _render_graphviz(display.to_dot(tree), fmt, args.out)
+        return _render_graphviz(display.to_dot(tree, legend=True), fmt, args.out)
     if fmt == "json":
         text = display.to_json(tree)
     elif fmt == "dot":
@@ -176,7 +200,9 @@ def _render_graphviz(dot: str, fmt: str, out: str | None) -> int:
             file=sys.stderr,
         )
         return 1
-    proc = subprocess.run([exe, f"-T{fmt}", "-o", out], input=dot.encode(), capture_output=True)
+    extra = ["-Gdpi=144"] if fmt == "png" else []  # readable when shown at half size
+    proc = subprocess.run([exe, f"-T{fmt}", *extra, "-o", out], input=dot.encode(),
+                          capture_output=True)
     if proc.returncode != 0:
         print(f"htnexec: error: dot failed: {proc.stderr.decode().strip()}", file=sys.stderr)
         return 1
@@ -208,22 +234,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
             return 1
         from .recording import JsonlLog
 
-        ex.subscribe(JsonlLog(log))
+        ex.subscribe(JsonlLog(log, executive=ex, tasks=list(args.task)))
     try:
         trees = [ex.allocate(t) for t in args.task]
-        if args.live and sys.stdout.isatty():
-            from .live import run_live
+        if args.live:
+            from .view import LiveView
 
-            result = run_live(ex, max_ticks=args.max_ticks)
+            # Off a terminal the view prints plain lines itself (no escape codes). With a
+            # log the executive builds every event anyway: the view may as well read them.
+            watch = "events" if args.log else "auto"
+            with LiveView(ex, watch=watch, **_view_kwargs(args)):
+                result = ex.run(max_ticks=args.max_ticks)
         else:
             from .live import LinePrinter
 
             ex.subscribe(LinePrinter(sys.stdout))
             result = ex.run(max_ticks=args.max_ticks)
     finally:
+        ex.close()  # its "closed" deallocations still go to the log
         if log is not None:
             log.close()
-        ex.close()
     for t in trees:
         print(f"{t.task}: {t.status}")
     if result.stalled:
@@ -241,7 +271,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_replay(args: argparse.Namespace) -> int:
     from .recording import replay
 
-    return replay(args.log, speed=args.speed, at=args.at, step=args.step)
+    return replay(args.log, speed=args.speed, at=args.at, step=args.step, **_view_kwargs(args))
 
 
 if __name__ == "__main__":

@@ -138,11 +138,15 @@ def _q(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def to_dot(tree: Tree) -> str:
-    """Graphviz: dashed ovals abstract, solid concrete, edge labels = preconditions."""
+def to_dot(tree: Tree, legend: bool = False) -> str:
+    """Graphviz, as the paper's Fig. 3: dashed ovals abstract, solid ovals concrete,
+    colours by state, edge labels the preconditions (green when true, red when false).
+
+    ``legend`` adds a key of the colours and line styles (pictures for documents).
+    """
     out = [
         f"digraph {_q(tree.task)} {{",
-        '  graph [rankdir=TB, fontname="Helvetica"];',
+        '  graph [rankdir=TB, newrank=true, fontname="Helvetica", nodesep=0.25, ranksep=0.55];',
         '  node [shape=ellipse, fontname="Helvetica", penwidth=2];',
         '  edge [fontname="Helvetica", fontsize=10];',
     ]
@@ -161,24 +165,60 @@ def to_dot(tree: Tree) -> str:
                 f"  {_dot_id(n.parent)} -> {_dot_id(n)} [label={_q(pre)}, color={_q(pcolour)}, "
                 f"fontcolor={_q(pcolour)}];"
             )
+    if legend:
+        out.extend(_dot_legend())
+        # Below the deepest node: an invisible edge pulls the key under the tree.
+        deepest = max(tree.nodes(), key=lambda n: len(n.order))
+        out.append(f"  {_dot_id(deepest)} -> key_enabled [style=invis];")
     out.append("}")
     return "\n".join(out) + "\n"
 
 
+def _dot_legend() -> list[str]:
+    keys = ["enabled", "accomplished", "disabled", "running", "waiting", "failed"]
+    out = [
+        "  subgraph cluster_legend {",
+        '    label="key"; fontname="Helvetica"; fontsize=11; color="#bbbbbb"; style=rounded;',
+        '    node [fontsize=10, height=0.3, penwidth=2];',
+    ]
+    for k in keys:
+        out.append(f'    key_{k} [label={_q(k)}, style=solid, color={_q(STATE_STYLE[k][1])}, '
+                   f'fontcolor={_q(STATE_STYLE[k][1])}];')
+    out.append('    key_abstract [label="abstract", style=dashed, color="#555555"];')
+    out.append('    key_concrete [label="concrete", style=solid, color="#555555"];')
+    out.append('    key_pre_true [label="pre true", shape=plaintext, fontcolor="#2e9e44"];')
+    out.append('    key_pre_false [label="pre false", shape=plaintext, fontcolor="#d03030"];')
+    chain = [f"key_{k}" for k in keys] + ["key_abstract", "key_concrete"]
+    out.append("    {rank=same; " + "; ".join([*chain, "key_pre_true", "key_pre_false"]) + "}")
+    out.append("    " + " -> ".join(chain) + " [style=invis];")
+    out.append('    key_concrete -> key_pre_true [color="#2e9e44", arrowhead=none, minlen=2];')
+    out.append('    key_pre_true -> key_pre_false [color="#d03030", arrowhead=none, minlen=2];')
+    out.append("  }")
+    return out
+
+
 def to_mermaid(tree: Tree) -> str:
-    """A Mermaid flowchart for Markdown docs, with the same colour conventions."""
+    """A Mermaid flowchart for Markdown docs, with Fig. 3's conventions: rounded
+    (stadium) boxes coloured by state, dashed for abstract nodes, preconditions on edges.
+    """
     out = ["flowchart TD"]
     for state, (_, colour) in STATE_STYLE.items():
         out.append(f"  classDef {state} stroke:{colour},color:{colour},stroke-width:2px")
-    out.append("  classDef abstract stroke-dasharray: 5 5")
+    out.append("  classDef abstract stroke-dasharray:5 5")
     for n in tree.nodes():
         nid = _dot_id(n)
-        label = n.call.replace('"', "#quot;")
-        shape = f'(["{label}"])' if n.plan.schema.concrete else f'(("{label}"))'
-        out.append(f"  {nid}{shape}")
-        classes = _state(n) + ("" if n.plan.schema.concrete else ",abstract")
-        out.append(f"  class {nid} {classes}")
+        label = _mermaid_text(n.call)
+        out.append(f'  {nid}(["{label}"])')
+        # One class per statement: "class a x,y" would name a single class "x,y".
+        out.append(f"  class {nid} {_state(n)}")
+        if not n.plan.schema.concrete:
+            out.append(f"  class {nid} abstract")
         if n.parent is not None:
-            pre = n.pre_text.replace('"', "#quot;").replace("|", "#124;")
-            out.append(f'  {_dot_id(n.parent)} -->|"{pre}"| {nid}')
+            out.append(f'  {_dot_id(n.parent)} -->|"{_mermaid_text(n.pre_text)}"| {nid}')
     return "\n".join(out) + "\n"
+
+
+def _mermaid_text(s: str) -> str:
+    """Mermaid entity codes for the characters that end a label or an edge text."""
+    return (s.replace("#", "#35;").replace('"', "#quot;").replace("|", "#124;")
+            .replace("<", "#lt;").replace(">", "#gt;"))

@@ -51,7 +51,8 @@ def test_run_with_a_module_backend_in_the_working_directory(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "take(b1): accomplished" in proc.stdout
     kinds = [json.loads(line)["kind"] for line in log.read_text().splitlines()]
-    assert kinds[0] == "allocated" and "deallocated" in kinds
+    # the first line is the log's header (tasks, clock, world); then the events
+    assert kinds[:2] == ["header", "allocated"] and "deallocated" in kinds
 
 
 def test_run_with_a_backend_that_cannot_be_imported(capsys):
