@@ -136,22 +136,30 @@ def main() -> int:
     print(f"htnexec: {h['nodes']} live nodes in {a.trees} store trees")
     print(f"  idle tick           {h['idle_tick_s'] * 1e6:10.2f} µs")
     print(f"  tick after 1 change {h['change_tick_s'] * 1e6:10.2f} µs")
-    print(f"  full re-evaluation  {h['full_reeval_s'] * 1e3:10.2f} ms  "
-          f"({h['full_per_node_s'] * 1e9:.0f} ns per node)")
+    print(
+        f"  full re-evaluation  {h['full_reeval_s'] * 1e3:10.2f} ms  "
+        f"({h['full_per_node_s'] * 1e9:.0f} ns per node)"
+    )
     print(f"  memory              {h['bytes_per_node']:10.0f} B per live node")
     if p is None:
         print("py_trees not installed: no comparison")
         return 0
-    print(f"py_trees {__import__('importlib.metadata').metadata.version('py_trees')}: {p['nodes']} nodes")
+    print(
+        f"py_trees {__import__('importlib.metadata').metadata.version('py_trees')}: {p['nodes']} nodes"
+    )
     print(f"  tick                {p['tick_s'] * 1e3:10.2f} ms")
     print(f"  memory              {p['bytes_per_node']:10.0f} B per node")
     print("ratios (py_trees / htnexec):")
     print(f"  idle tick           {p['tick_s'] / h['idle_tick_s']:10.0f}x   (target >= 1000x)")
     print(f"  tick after 1 change {p['tick_s'] / h['change_tick_s']:10.0f}x   (target >= 200x)")
-    print(f"  full re-evaluation  {p['tick_s'] / h['full_reeval_s']:10.1f}x   "
-          f"(target: <= 1 µs per node: {h['full_per_node_s'] * 1e9:.0f} ns)")
-    print(f"  memory per node     {h['bytes_per_node'] / p['bytes_per_node']:10.2f}x   "
-          "(target <= 1 KB per node)")
+    print(
+        f"  full re-evaluation  {p['tick_s'] / h['full_reeval_s']:10.1f}x   "
+        f"(target: <= 1 µs per node: {h['full_per_node_s'] * 1e9:.0f} ns)"
+    )
+    print(
+        f"  memory per node     {h['bytes_per_node'] / p['bytes_per_node']:10.2f}x   "
+        "(target <= 1 KB per node)"
+    )
     return 0
 
 

@@ -31,7 +31,7 @@ from .errors import BackendError
 from .events import Event, EventKind
 from .repository import Repository
 from .tree import ACCOMPLISHED, DISABLED, ENABLED, FAILED, RUNNING, WAITING, Node, NodeState, Tree
-from .world import World
+from .world import _UNSET, World
 
 __all__ = ["Executive", "RunResult"]
 
@@ -41,7 +41,7 @@ Subscriber = Callable[[Event], Any]
 class Job:
     """A primitive in execution."""
 
-    __slots__ = ("ctx", "gen", "node", "spec", "task", "tick", "wake")
+    __slots__ = ("ctx", "gen", "node", "spec", "started", "task", "tick", "wake")
 
     def __init__(self, node: Node, spec: PrimitiveSpec, ctx: Context, tick: int) -> None:
         self.node = node
@@ -51,6 +51,7 @@ class Job:
         self.task: asyncio.Task[Any] | None = None
         self.wake = 0.0
         self.tick = tick
+        self.started = ctx.executive.clock.now()
 
 
 @dataclass
@@ -311,7 +312,10 @@ class Executive:
                         marked[n] = None
             if self._subs:
                 data = self.world.data
-                rows = [[e, a, old, data.get(e, {}).get(a)] for (e, a), old in changes.items()]
+                rows = [
+                    [e, a, None if old is _UNSET else old, data.get(e, {}).get(a)]
+                    for (e, a), old in changes.items()
+                ]
                 self._emit(EventKind.WORLD, data={"changes": rows})
         while self._marked:
             batch = sorted(self._marked, key=_key) if len(self._marked) > 1 else list(self._marked)
@@ -360,7 +364,12 @@ class Executive:
             return
         n.state = new
         if self._subs:
-            self._emit(EventKind.STATE, n, old=old.value if old else None, new=new.value)
+            data = None
+            if new is WAITING:
+                holder = self._holders.get(n.waiting_for)  # type: ignore[arg-type]
+                data = {"resource": n.waiting_for, "holder": holder.path if holder else None}
+            self._emit(EventKind.STATE, n, old=old.value if old else None, new=new.value,
+                       data=data)
         if n.parent is None and new is ACCOMPLISHED:
             n.tree.status = "accomplished"
             self._doomed[n.tree] = "accomplished"

@@ -64,6 +64,7 @@ class Node:
     """One grounded schema in a tree."""
 
     __slots__ = (
+        "_path",
         "attempts",
         "children",
         "ents",
@@ -110,6 +111,7 @@ class Node:
         self.children: list[Node] | None = None
         self.loop: Node | None = None
         self.lazy = False
+        self._path: str | None = None
         self.state = DISABLED
         self.pre_ok = True
         self.post_ok = False
@@ -150,13 +152,16 @@ class Node:
 
     @property
     def path(self) -> str:
-        """``store(b1)/take(b1)/kr60_pick(b1)``: how events and logs name a node."""
-        parts: list[str] = []
-        n: Node | None = self
-        while n is not None:
-            parts.append(n.call)
-            n = n.parent
-        return "/".join(reversed(parts))
+        """``store(b1)/take(b1)/kr60_pick(b1)``: how events and logs name a node.
+
+        Cached: every event names its node, and the name never changes.
+        """
+        path = self._path
+        if path is None:
+            parent = self.parent
+            path = self.call if parent is None else f"{parent.path}/{self.call}"
+            self._path = path
+        return path
 
     @property
     def pre_text(self) -> str:
