@@ -1025,7 +1025,10 @@ class LiveView:
         t.append(info.call, f"{style} bold" if info.concrete else f"{style} italic")
         t.append("  " + name, style)
         if state is NodeState.RUNNING and not row.tree.finished:
-            t0 = self._started_nodes.get(n)
+            job = getattr(n, "job", None)  # a live node knows exactly when it started
+            t0 = getattr(job, "started", None)
+            if t0 is None:
+                t0 = self._started_nodes.get(n)
             if t0 is None:
                 t0 = self.started_at(row.tree.id, info.path)
             if t0 is not None:
