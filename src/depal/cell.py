@@ -15,8 +15,9 @@ from __future__ import annotations
 import functools
 import json
 import math
+import time
 import zlib
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Concatenate, Literal, ParamSpec
@@ -51,6 +52,8 @@ __all__ = [
     "CellRobot",
     "Compartment",
     "MotionReport",
+    "Steps",
+    "complete",
     "load_layout",
     "planning_scene",
 ]
@@ -493,12 +496,31 @@ class Cell:
         return np.array(pos), np.array(quat)
 
     def box_state(self, box_id: str) -> Box:
-        """The case as a depal Box at its simulated pose (yaw of its x axis; tilt is dropped)."""
+        """The case as a depal Box at its simulated pose: upright, turned by a yaw.
+
+        The case axis nearest the vertical is the Box's z: a case that fell on its side
+        is a Box with its sizes swapped. What tilt remains is dropped (:meth:`tilt` says
+        how much).
+        """
         pos, quat = self.box_pose(box_id)
         rot = _quat_matrix(quat)
-        yaw = math.atan2(rot[1, 0], rot[0, 0])
         spec = self.specs[box_id]
-        return spec.model_copy(update={"center": tuple(float(v) for v in pos), "yaw": yaw})
+        up = int(np.argmax(np.abs(rot[2, :])))
+        size = spec.size
+        if up != 2:
+            across = (up + 1) % 3, (up + 2) % 3
+            size = (spec.size[across[0]], spec.size[across[1]], spec.size[up])
+            x_axis = rot[:, across[0]]
+        else:
+            x_axis = rot[:, 0]
+        yaw = math.atan2(x_axis[1], x_axis[0])
+        return spec.model_copy(update={"center": tuple(float(v) for v in pos), "yaw": yaw,
+                                       "size": size})
+
+    def tilt(self, box_id: str) -> float:
+        """Degrees between the vertical and the case axis nearest it (0: standing on a face)."""
+        rot = _quat_matrix(self.box_pose(box_id)[1])
+        return math.degrees(math.acos(min(1.0, float(np.max(np.abs(rot[2, :]))))))
 
     def corners(self, box_id: str) -> np.ndarray:
         pos, quat = self.box_pose(box_id)
@@ -618,31 +640,102 @@ class Cell:
         Without, the arm jumps every ``kinematic_dt`` and a held case is carried along
         directly: for free motions, where nothing touches.
         """
+        for _ in self.drive_steps(traj, physics=physics, kinematic_dt=kinematic_dt):
+            pass
+
+    def drive_steps(
+        self,
+        traj: Trajectory,
+        *,
+        physics: bool,
+        kinematic_dt: float = 0.1,
+        slice_s: float = math.inf,
+        stop_at: float | None = None,
+    ) -> Iterator[float]:
+        """:meth:`drive` in slices of at most ``slice_s`` simulated seconds.
+
+        Yields the seconds each slice took, so that a caller (an executive primitive) can
+        let the same time pass on its clock, and can stop between slices: the arm is then
+        where the trajectory is at that moment, still moving (see :meth:`brake`). With
+        ``stop_at`` the drive ends at that moment of the trajectory (rounded up to a step).
+        The slices do exactly what one :meth:`drive` does.
+        """
         dur = traj.duration
+        end_t = dur if stop_at is None else min(dur, max(0.0, stop_at))
         c = self.bc
+        step = self.time_step if physics else kinematic_dt
+        n = max(1, math.ceil(dur / step - 1e-9))
+        n_end = n if end_t >= dur else min(n, max(1, math.ceil(end_t / step - 1e-9)))
+        per = n if math.isinf(slice_s) else max(1, round(slice_s / step))
+        k = 0
+        while k < n_end:
+            k1 = min(n_end, k + per)
+            t0 = self.time
+            if physics:
+                held_body = self.boxes[self.held.box] if self.held is not None else None
+                bodies = self._box_bodies()
+                self._stepping = True
+                try:
+                    for j in range(k + 1, k1 + 1):
+                        q, qd = traj.sample(min(j * step, dur))
+                        self._q_cmd, self._qd_cmd = q.tolist(), qd.tolist()
+                        self._step()
+                        for pt in c.getContactPoints(bodyA=self.robot.body):
+                            if pt[2] in bodies and pt[2] != held_body:
+                                self.robot_contacts += 1
+                                break
+                finally:
+                    self._stepping = False
+                if k1 == n:
+                    self._q_cmd, self._qd_cmd = traj.end.tolist(), [0.0] * len(self.joints)
+            else:
+                for j in range(k + 1, k1 + 1):
+                    self.set_arm(traj.sample(min(j * step, dur))[0])
+                if k1 == n:
+                    self.set_arm(traj.end)
+                self.time += min(k1 * step, dur) - min(k * step, dur)
+            k = k1
+            yield self.time - t0
+
+    def brake(
+        self, traj: Trajectory, t: float, *, physics: bool, ramp: float = 0.3,
+        kinematic_dt: float = 0.1,
+    ) -> float:
+        """Bring the arm, moving along ``traj`` at its moment ``t``, to rest; returns seconds.
+
+        The arm stays on the trajectory's path (which was checked free of collisions) and
+        slows down evenly over ``ramp`` seconds, the time the joints take to reach full
+        speed: a safe stop, not a jump. A held case stays held.
+        """
+        dur = traj.duration
+        _, qd0 = traj.sample(min(t, dur))
+        if t >= dur or not np.any(np.abs(qd0) > 1e-9):
+            self._qd_cmd = [0.0] * len(self.joints)
+            return 0.0
+        t_start = self.time
+
+        def warp(s: float) -> tuple[np.ndarray, np.ndarray]:
+            tau = min(dur, t + s - s * s / (2 * ramp))
+            q, qd = traj.sample(tau)
+            return q, qd * max(0.0, 1.0 - s / ramp)
+
+        step = self.time_step if physics else kinematic_dt
+        n = max(1, math.ceil(ramp / step - 1e-9))
         if physics:
-            n = max(1, math.ceil(dur / self.time_step - 1e-9))
-            held_body = self.boxes[self.held.box] if self.held is not None else None
-            bodies = self._box_bodies()
             self._stepping = True
             try:
-                for k in range(1, n + 1):
-                    q, qd = traj.sample(min(k * self.time_step, dur))
+                for j in range(1, n + 1):
+                    q, qd = warp(min(j * step, ramp))
                     self._q_cmd, self._qd_cmd = q.tolist(), qd.tolist()
                     self._step()
-                    for pt in c.getContactPoints(bodyA=self.robot.body):
-                        if pt[2] in bodies and pt[2] != held_body:
-                            self.robot_contacts += 1
-                            break
             finally:
                 self._stepping = False
-            self._q_cmd, self._qd_cmd = traj.end.tolist(), [0.0] * len(self.joints)
         else:
-            n = max(1, math.ceil(dur / kinematic_dt))
-            for k in range(1, n + 1):
-                self.set_arm(traj.sample(min(k * kinematic_dt, dur))[0])
-            self.set_arm(traj.end)
-            self.time += dur
+            for j in range(1, n + 1):
+                self.set_arm(warp(min(j * step, ramp))[0])
+            self.time += ramp
+        self.set_arm(warp(ramp)[0])
+        return self.time - t_start
 
     def _box_bodies(self) -> set[int]:
         return set(self.boxes.values())
@@ -763,30 +856,85 @@ class MotionReport:
     ok: bool
     sim_s: float = 0.0
     plan_s: float = 0.0
+    """Wall seconds spent working the motion out (IK, collision checks, OMPL)."""
     reason: str | None = None
     trajectories: list[Trajectory] = field(default_factory=list)
+    dropped: bool = False
+    """The case fell off the pad on the way (a transfer told to drop it, ``--fault-drop``)."""
 
     def fail(self, reason: str) -> MotionReport:
         self.ok, self.reason = False, reason
         return self
 
 
+Steps = Generator[float, None, MotionReport]
+"""A skill as steps: it yields the simulated seconds each slice of motion took and returns
+its :class:`MotionReport`. An executive primitive yields the same seconds on its clock."""
+
 _P = ParamSpec("_P")
 
 
-def _timed(
-    skill: Callable[Concatenate[CellRobot, _P], MotionReport],
-) -> Callable[Concatenate[CellRobot, _P], MotionReport]:
-    """Set the report's ``sim_s`` to the simulated time the whole skill took."""
+def _skill(
+    steps: Callable[Concatenate[CellRobot, _P], Steps],
+) -> Callable[Concatenate[CellRobot, _P], Steps]:
+    """Set the report's ``sim_s`` (the simulated time the whole skill took) and ``plan_s``.
 
-    @functools.wraps(skill)
-    def run(self: CellRobot, *args: _P.args, **kwargs: _P.kwargs) -> MotionReport:
-        t0 = self.cell.time
-        report = skill(self, *args, **kwargs)
+    ``plan_s`` is the wall time the skill spent working out its motion (IK, collision
+    checks, OMPL): all its computing, less simulating (driving, waiting, settling) and
+    less the time it was suspended between slices.
+    """
+
+    @functools.wraps(steps)
+    def run(self: CellRobot, *args: _P.args, **kwargs: _P.kwargs) -> Steps:
+        t0, sim_wall0 = self.cell.time, self.sim_wall
+        gen = steps(self, *args, **kwargs)
+        busy = 0.0
+        try:
+            while True:
+                start = time.perf_counter()
+                try:
+                    dt = next(gen)
+                except StopIteration as stop:
+                    report: MotionReport = stop.value
+                    break
+                finally:
+                    busy += time.perf_counter() - start
+                yield dt
+        finally:
+            gen.close()
         report.sim_s = self.cell.time - t0
+        report.plan_s = max(0.0, busy - (self.sim_wall - sim_wall0))
         return report
 
     return run
+
+
+def complete(steps: Steps) -> MotionReport:
+    """Run a skill's steps to their end at once (nobody shares the time) and report."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value  # type: ignore[no-any-return]
+
+
+@dataclass(slots=True)
+class _Motion:
+    """The trajectory being driven and how far it got: what a safe stop brakes along."""
+
+    traj: Trajectory
+    t: float
+    physics: bool
+
+
+@dataclass(frozen=True, slots=True)
+class _Took:
+    """How the held case was taken: the way back, to put it down where it was."""
+
+    box: str
+    frame: str
+    pregrasp: Pose
+    lines: tuple[np.ndarray, ...]
 
 
 class CellRobot:
@@ -797,6 +945,11 @@ class CellRobot:
     time. Free motions run at ``speed`` × the joint limits; straight moves near cases at
     most ``fine_speed``. Seeds: every IK restart and OMPL query draws from ``seed`` and a
     query counter, so the same calls give the same motions.
+
+    Every skill comes twice: ``approach(...)`` does it at once and returns the report;
+    ``approach_steps(...)`` is a generator that drives in slices of at most ``slice_s``
+    simulated seconds, yielding each slice's seconds, so that an executive can share the
+    time with other primitives and stop it between slices (:meth:`stop`).
     """
 
     SUCTION_S = 0.3
@@ -815,6 +968,7 @@ class CellRobot:
         seed: int = 0,
         settings: PlannerSettings | None = None,
         robot: KR60 | None = None,
+        slice_s: float = 0.5,
     ) -> None:
         self.cell = cell
         self.kr60 = robot or KR60(cell.layout.urdf_path)
@@ -827,8 +981,15 @@ class CellRobot:
         self.speed = speed
         self.fine_speed = min(speed, fine_speed)
         self.seed = seed
+        self.slice_s = slice_s
+        self.sim_wall = 0.0
+        """Wall seconds spent simulating (driving, waiting, settling), for ``plan_s``."""
         self.queries = 0
+        self.motion: _Motion | None = None
+        """The motion under way between two slices (None at rest)."""
         self._pending: tuple[str, GraspSolution] | None = None
+        self._approached: tuple[str, GraspSolution] | None = None
+        self._took: _Took | None = None
         self._insert: np.ndarray | None = None
 
     def _next_seed(self) -> int:
@@ -853,30 +1014,98 @@ class CellRobot:
     def _fine(self, line: np.ndarray) -> Trajectory:
         return time_parameterise([line], self.kr60.vmax, self.fine_speed, stop_at_corners=False)
 
-    def _run(self, report: MotionReport, traj: Trajectory, physics: bool) -> None:
-        self.cell.drive(traj, physics=physics)
+    # -- where time passes: every slice is yielded ---------------------------------------------
+
+    def _drive(
+        self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None
+    ) -> Iterator[float]:
+        motion = _Motion(traj, 0.0, physics)
+        self.motion = motion
+        slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
+                                       stop_at=stop_at)
+        while True:
+            start = time.perf_counter()
+            dt = next(slices, None)
+            self.sim_wall += time.perf_counter() - start
+            if dt is None:
+                break
+            motion.t += dt
+            yield dt
+        if stop_at is None or motion.t >= traj.duration - 1e-9:
+            self.motion = None  # arrived; otherwise still moving, for a brake
         report.trajectories.append(traj)
 
-    @_timed
-    def move_to(self, q_goal: Sequence[float], report: MotionReport | None = None,
-                ignore: frozenset[int] = frozenset()) -> MotionReport:
+    def _wait(self, seconds: float) -> Iterator[float]:
+        """Let ``seconds`` pass with the arm still (physics on: the vacuum, the reader)."""
+        left = max(0, round(seconds / self.cell.time_step))
+        per = max(1, round(self.slice_s / self.cell.time_step))
+        while left > 0:
+            n = min(left, per)
+            t0, start = self.cell.time, time.perf_counter()
+            for _ in range(n):
+                self.cell._step()
+            left -= n
+            self.sim_wall += time.perf_counter() - start
+            yield self.cell.time - t0
+
+    def _settle(self, max_s: float) -> Iterator[float]:
+        start = time.perf_counter()
+        dt = self.cell.settle(max_s=max_s)
+        self.sim_wall += time.perf_counter() - start
+        yield dt
+
+    def _move(
+        self, report: MotionReport, q_goal: Sequence[float],
+        ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
+    ) -> Iterator[float]:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
-        report = report or MotionReport(True)
         self._sync()
         plan = self.planner.plan(self.cell.arm(), q_goal, seed=self._next_seed(), ignore=ignore)
-        report.plan_s += plan.plan_s
         if not plan.ok:
-            return report.fail(f"no motion: {plan.reason}")
-        self._run(report, self._free([plan.path]), physics=False)
+            report.fail(f"no motion: {plan.reason}")
+            return
+        traj = self._free([plan.path])
+        stop_at = None if stop_fraction is None else stop_fraction * traj.duration
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at)
+
+    # -- a safe stop ---------------------------------------------------------------------------
+
+    def stop(self) -> float:
+        """Bring the arm to rest after an interrupted skill; a held case stays held.
+
+        The arm brakes along the path it was on (see :meth:`Cell.brake`); the next skill
+        starts from where it stops. Returns the simulated seconds braking took.
+        """
+        motion, self.motion = self.motion, None
+        self._pending = None  # an interrupted approach is not an approach
+        if motion is None:
+            return 0.0
+        return self.cell.brake(motion.traj, motion.t, physics=motion.physics)
+
+    # -- moving about --------------------------------------------------------------------------
+
+    @_skill
+    def move_to_steps(self, q_goal: Sequence[float],
+                      ignore: frozenset[int] = frozenset()) -> Steps:
+        """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
+        report = MotionReport(True)
+        yield from self._move(report, q_goal, ignore)
         return report
 
+    def move_to(self, q_goal: Sequence[float], ignore: frozenset[int] = frozenset()
+                ) -> MotionReport:
+        return complete(self.move_to_steps(q_goal, ignore))
+
+    def home_steps(self) -> Steps:
+        return self.move_to_steps(self.cell.layout.home)
+
     def home(self) -> MotionReport:
-        return self.move_to(self.cell.layout.home)
+        return complete(self.home_steps())
 
     # -- kr60_approach -----------------------------------------------------------------------
 
-    @_timed
-    def approach(self, box_id: str, mode: GraspMode | str | None = None) -> MotionReport:
+    @_skill
+    def approach_steps(self, box_id: str, mode: GraspMode | str | None = None) -> Steps:
         """Move to the pre-grasp of ``box_id`` and straight onto its face (vertical first)."""
         report = MotionReport(True)
         if self.cell.held is not None:
@@ -893,23 +1122,28 @@ class CellRobot:
         if sol is None:
             return report.fail("no reachable collision-free grasp")
         ignore = self.scene.box_bodies([box_id])
-        self.move_to(sol.q_pregrasp, report)
+        yield from self._move(report, sol.q_pregrasp)
         if not report.ok:
             return report
         line = self.kr60.cartesian_path(sol.q_pregrasp, sol.target.frame, sol.target.grasp)
         if line is None or not self.scene.path_free(line, ignore=ignore):
             return report.fail("approach line blocked")
-        self._run(report, self._fine(line), physics=False)
+        self._approached = (box_id, sol)
+        yield from self._drive(report, self._fine(line), physics=False)
         self._pending = (box_id, sol)
         return report
 
+    def approach(self, box_id: str, mode: GraspMode | str | None = None) -> MotionReport:
+        return complete(self.approach_steps(box_id, mode))
+
     # -- kr60_grasp --------------------------------------------------------------------------
 
-    @_timed
-    def grasp(self, lift: float | None = None) -> MotionReport:
+    @_skill
+    def grasp_steps(self, lift: float | None = None) -> Steps:
         """Suction on, then lift the case clear of its neighbours (physics on), and settle.
 
-        When the lift is blocked the case stays held where it was: the caller decides.
+        When the lift is blocked the case stays held where it was: the caller decides
+        (:meth:`back_off` lets it go and backs away).
         """
         report = MotionReport(True)
         if self._pending is None:
@@ -919,7 +1153,7 @@ class CellRobot:
         if not attempt.ok:
             return report.fail(attempt.reason or "grasp failed")
         self._pending = None
-        self.cell.step(self.SUCTION_S)
+        yield from self._wait(self.SUCTION_S)
         # the case starts on its support, maybe against neighbours (within the scene's
         # margin): sliding along them while lifting is not a collision
         self._sync()
@@ -941,10 +1175,14 @@ class CellRobot:
         lines = self._lines(q, frame, options, ignore)
         if lines is None:
             return report.fail("lift blocked")
+        self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:
-            self._run(report, self._fine(line), physics=True)
-        self.cell.settle(max_s=1.5)
+            yield from self._drive(report, self._fine(line), physics=True)
+        yield from self._settle(1.5)
         return report
+
+    def grasp(self, lift: float | None = None) -> MotionReport:
+        return complete(self.grasp_steps(lift))
 
     def _lines(
         self, q: np.ndarray, frame: str, options: list[list[Pose]], ignore: frozenset[int]
@@ -977,10 +1215,40 @@ class CellRobot:
                 top = max(top, float(ohi[2]))
         return float(min(0.6, max(0.05, top - lo[2] + 0.03)))
 
+    # -- after a failed grasp: let go and back away ---------------------------------------------
+
+    @_skill
+    def back_off_steps(self) -> Steps:
+        """Suction off (if on) and straight back to the pre-grasp: after a grasp that failed.
+
+        The case stays where it is (a blocked lift has not moved it).
+        """
+        report = MotionReport(True)
+        approached, self._approached = self._approached, None
+        self._pending = None
+        self._took = None
+        if self.cell.held is not None:
+            self.cell.release()
+            self.scene.clear_held()
+            yield from self._wait(self.SUCTION_S)
+        if approached is None:
+            return report
+        box_id, sol = approached
+        self._sync()
+        line = self.kr60.cartesian_path(self.cell.arm(), sol.target.frame, sol.target.pregrasp)
+        ignore = self.scene.box_bodies([box_id])
+        if line is None or not self.scene.path_free(line, ignore=ignore):
+            return report.fail("cannot back off the case")
+        yield from self._drive(report, self._fine(line), physics=False)
+        return report
+
+    def back_off(self) -> MotionReport:
+        return complete(self.back_off_steps())
+
     # -- kr60_to_reader ----------------------------------------------------------------------
 
-    @_timed
-    def to_reader(self) -> MotionReport:
+    @_skill
+    def to_reader_steps(self) -> Steps:
         """Hold the case over the reader's window, turned about z as the arm allows."""
         report = MotionReport(True)
         held = self.cell.held
@@ -999,23 +1267,30 @@ class CellRobot:
             case = Pose(rot_z(yaw) @ box_now.rotation, centre)
             tcp = case @ held.tcp_to_box.inverse()
             for q in self._ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
-                self.move_to(q, report)
+                yield from self._move(report, q)
                 if report.ok:
-                    self.cell.step(self.READ_S)
+                    yield from self._wait(self.READ_S)
                     return report
                 report.ok, report.reason = True, None
         return report.fail("reader out of reach")
 
+    def to_reader(self) -> MotionReport:
+        return complete(self.to_reader_steps())
+
     # -- kr60_transfer -----------------------------------------------------------------------
 
-    @_timed
-    def transfer(self, compartment: str) -> MotionReport:
+    @_skill
+    def transfer_steps(self, compartment: str, drop_at: float | None = None) -> Steps:
         """Carry the held case into ``compartment``: a planned move, then straight in (physics on).
 
-        A vertically held case goes in from above when the compartment is open on top (to
-        its centre), else from the front; a horizontally held case goes in from the front,
-        pad facing into the unit, until its front face is just inside the opening. The case
-        is turned about z by quarter turns to fit; it stops 1 cm above the compartment floor.
+        A vertically held case goes in from above when the compartment is open on top; a
+        horizontally held case goes in from the front, pad facing into the unit, until its
+        front face is just inside the opening. The case is turned about z by quarter turns
+        to fit and goes where there is room (:meth:`spots`: on the floor beside the cases
+        already there, else on top of one); it stops 1 cm above what it will stand on.
+
+        ``drop_at`` (a fraction of the planned move) makes the suction fail on the way: the
+        case is let go there, the arm brakes and the case falls (``report.dropped``).
         """
         report = MotionReport(True)
         held = self.cell.held
@@ -1029,39 +1304,136 @@ class CellRobot:
         size = np.array(self.cell.specs[held.box].size)
         box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
         q_now = self.cell.arm()
+        from_top = held.mode is GraspMode.VERTICAL and comp.open_top
+        fitted = False
         for k, (case_rot, ext) in enumerate(self._orientations(held, box_now, comp, size)):
-            too_tall = not comp.open_top and ext[2] > comp.size[2] - 0.02
-            if np.any(ext[:2] > comp.size[:2] - 0.02) or too_tall:
-                continue  # does not fit this way round (open-top: it may stand out)
-            centre = comp.center.copy()
-            centre[2] = comp.floor_z + ext[2] / 2 + 0.01
-            from_top = held.mode is GraspMode.VERTICAL and comp.open_top
-            if from_top:
-                rise = comp.wall_top + 0.05 - (centre[2] - ext[2] / 2)
-                pre_offset = np.array([0.0, 0.0, rise])
-            else:
-                # pushed in from the front, its front face just inside the opening: the
-                # wrist stands only 12 cm behind the pad, close under the shelf above
-                inset = comp.size[1] / 2 - self.FRONT_INSET - ext[1] / 2
-                centre -= comp.inward * inset
-                pre_offset = -comp.inward * (ext[1] + 0.07)
-            place = Pose(case_rot, centre) @ held.tcp_to_box.inverse()
-            pre = place.translated(pre_offset)
-            for q_place in self._ik_answers(place, frame, q_now, self.seed + 31 * k):
-                q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
-                if q_pre is None or self.scene.in_collision(q_pre):
-                    continue
-                line = self.kr60.cartesian_path(q_pre, frame, place)
-                if line is None or not self.scene.path_free(line):
-                    continue
-                self.move_to(q_pre, report)
-                if not report.ok:
-                    report.ok, report.reason = True, None
-                    continue
-                self._run(report, self._fine(line), physics=True)
-                self._insert = line
-                return report
+            spots = self.spots(comp, ext, held.box, from_top)
+            fitted = fitted or bool(spots)
+            for s, (centre, clear_z) in enumerate(spots):
+                if from_top:
+                    rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
+                    pre_offset = np.array([0.0, 0.0, rise])
+                else:
+                    # pushed in from the front: the wrist stands only 12 cm behind the pad,
+                    # close under the shelf above
+                    pre_offset = -comp.inward * (ext[1] + 0.07)
+                place = Pose(case_rot, centre) @ held.tcp_to_box.inverse()
+                pre = place.translated(pre_offset)
+                seed = self.seed + 31 * k + 1009 * s
+                for q_place in self._ik_answers(place, frame, q_now, seed):
+                    q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
+                    if q_pre is None or self.scene.in_collision(q_pre):
+                        continue
+                    line = self.kr60.cartesian_path(q_pre, frame, place)
+                    if line is None or not self.scene.path_free(line):
+                        continue
+                    if drop_at is not None:
+                        yield from self._move(report, q_pre, stop_fraction=drop_at)
+                        if report.ok:
+                            yield from self._drop(report)
+                            return report
+                    else:
+                        yield from self._move(report, q_pre)
+                    if not report.ok:
+                        report.ok, report.reason = True, None
+                        continue
+                    yield from self._drive(report, self._fine(line), physics=True)
+                    self._insert = line
+                    return report
+        if not fitted:
+            return report.fail(f"no room for the case in {compartment}")
         return report.fail(f"cannot place in {compartment}")
+
+    def transfer(self, compartment: str, drop_at: float | None = None) -> MotionReport:
+        return complete(self.transfer_steps(compartment, drop_at))
+
+    def _drop(self, report: MotionReport) -> Iterator[float]:
+        """The suction fails: the case falls from where it is, the arm brakes, all settles."""
+        self.cell.release()
+        self.scene.clear_held()
+        self._took = None
+        self._approached = None
+        motion, self.motion = self.motion, None
+        if motion is not None:
+            start = time.perf_counter()
+            dt = self.cell.brake(motion.traj, motion.t, physics=True)
+            self.sim_wall += time.perf_counter() - start
+            yield dt
+        yield from self._settle(3.0)
+        report.dropped = True
+        report.fail("dropped in transit")
+
+    def spots(
+        self, comp: Compartment, ext: np.ndarray, held: str, from_top: bool
+    ) -> list[tuple[np.ndarray, float]]:
+        """Where in ``comp`` a case of extents ``ext`` (unit axes) can go, best first.
+
+        Each spot is (world centre, the height its way in must clear). Trolleys and
+        shelves are filled horizontally: on the compartment floor first, from the unit's
+        −x side across and from the back forwards, each case 2 cm from its neighbours;
+        then on top of a case, centred over it as far as the walls allow (as a person would
+        stack them).
+        """
+        half = comp.size / 2
+        room = half[:2] - ext[:2] / 2 - 0.01
+        if np.any(room < 0):
+            return []
+        floor = -half[2]
+        gap = 0.02
+        others: list[tuple[np.ndarray, np.ndarray]] = []  # local (lo, hi) of cases inside
+        for box_id in self.cell.boxes:
+            if box_id == held:
+                continue
+            loc = comp.local(self.cell.corners(box_id))
+            lo, hi = loc.min(axis=0), loc.max(axis=0)
+            centre = (lo + hi) / 2
+            if np.all(np.abs(centre[:2]) <= half[:2] + 0.02) and hi[2] > floor - 0.02 and (
+                comp.open_top or lo[2] < half[2]
+            ):
+                others.append((lo, hi))
+        clear_z = max([comp.wall_top] + [float(comp.center[2] + hi[2]) for _, hi in others])
+        front_y = -half[1] + self.FRONT_INSET + ext[1] / 2
+        xs = {0.0, -float(room[0]), float(room[0])}
+        ys = {0.0, -float(room[1]), float(room[1])} if from_top else {front_y}
+        for lo, hi in others:  # right beside each case already there
+            xs |= {float(hi[0]) + gap + ext[0] / 2, float(lo[0]) - gap - ext[0] / 2}
+            if from_top:
+                ys |= {float(hi[1]) + gap + ext[1] / 2, float(lo[1]) - gap - ext[1] / 2}
+        xs = {x for x in xs if abs(x) <= room[0] + 1e-9}
+        ys = {y for y in ys if abs(y) <= room[1] + 1e-9}
+        top = np.inf if comp.open_top else half[2] - 0.02
+
+        def overlapping(x: float, y: float) -> list[tuple[np.ndarray, np.ndarray]]:
+            lo = np.array([x - ext[0] / 2, y - ext[1] / 2]) - 0.005
+            hi = np.array([x + ext[0] / 2, y + ext[1] / 2]) + 0.005
+            return [(olo, ohi) for olo, ohi in others
+                    if np.all(olo[:2] < hi) and np.all(ohi[:2] > lo)]
+
+        def world(x: float, y: float, support: float) -> np.ndarray:
+            local = np.array([x, y, support + ext[2] / 2 + 0.01])
+            return comp.center + comp.rotation @ local
+
+        on_floor = [(x, y) for x in xs for y in ys if not overlapping(x, y)]
+        on_floor.sort(key=lambda xy: (round(xy[0], 4), -xy[1]))
+        out = [(world(x, y, floor), clear_z) for x, y in on_floor
+               if floor + ext[2] <= top][:8]
+        stacked = []
+        for lo, hi in others if from_top else []:
+            # centred over the case, or shifted away from the walls as far as its centre
+            # stays 3 cm inside the top it rests on
+            mid, reach = (lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2 - 0.03
+            x, y = (float(v) for v in np.clip(mid, -room, room))
+            support = float(hi[2])
+            if np.any(np.abs(np.array([x, y]) - mid) > reach) or support + ext[2] > top:
+                continue
+            under = overlapping(x, y)
+            # it rests on this case alone: nothing under it reaches as high
+            if any(ohi[2] > support + 1e-3 for _, ohi in under) or sum(
+                    ohi[2] > support - 0.02 for _, ohi in under) != 1:
+                continue
+            stacked.append((support, x, -y, world(x, y, support)))
+        stacked.sort(key=lambda c: (round(c[0], 4), round(c[1], 4), c[2]))
+        return out + [(centre, clear_z) for *_, centre in stacked[:4]]
 
     def _ik_answers(
         self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
@@ -1107,17 +1479,63 @@ class CellRobot:
 
     # -- kr60_release ------------------------------------------------------------------------
 
-    @_timed
-    def release(self) -> MotionReport:
+    @_skill
+    def release_steps(self) -> Steps:
         """Suction off, let the case settle, and back out the way the case came in."""
         report = MotionReport(True)
         if self.cell.held is None:
             return report.fail("nothing held")
         self.cell.release()
         self.scene.clear_held()
-        self.cell.step(self.SUCTION_S)
-        self.cell.settle(max_s=1.5)
+        self._took = None
+        self._approached = None
+        yield from self._wait(self.SUCTION_S)
+        yield from self._settle(1.5)
         if self._insert is not None:
-            self._run(report, self._fine(self._insert[::-1]), physics=False)
-            self._insert = None
+            line, self._insert = self._insert, None
+            yield from self._drive(report, self._fine(line[::-1]), physics=False)
         return report
+
+    def release(self) -> MotionReport:
+        return complete(self.release_steps())
+
+    # -- after a store that failed with a case held: put it back -------------------------------
+
+    @_skill
+    def put_back_steps(self) -> Steps:
+        """Put the held case down where it was taken from, and back away.
+
+        For a store that cannot go on (the reader cannot read it, it has no target, its
+        compartment is full): the way back is the lift reversed. When there is no way back
+        the case is let go where it is and the report says so.
+        """
+        report = MotionReport(True)
+        held = self.cell.held
+        if held is None:
+            return report
+        took, self._took = self._took, None
+        self._approached = None
+        self._insert = None
+        if took is not None and took.box == held.box and took.lines:
+            yield from self._move(report, took.lines[-1][-1])
+            if report.ok:
+                for line in reversed(took.lines):
+                    yield from self._drive(report, self._fine(line[::-1]), physics=True)
+                self.cell.release()
+                self.scene.clear_held()
+                yield from self._wait(self.SUCTION_S)
+                yield from self._settle(1.5)
+                self._sync()
+                back = self.kr60.cartesian_path(self.cell.arm(), took.frame, took.pregrasp)
+                ignore = self.scene.box_bodies([held.box])
+                if back is not None and self.scene.path_free(back, ignore=ignore):
+                    yield from self._drive(report, self._fine(back), physics=False)
+                return report
+        self.cell.release()
+        self.scene.clear_held()
+        yield from self._wait(self.SUCTION_S)
+        yield from self._settle(3.0)
+        return report.fail("no way back: the case was let go where it was")
+
+    def put_back(self) -> MotionReport:
+        return complete(self.put_back_steps())

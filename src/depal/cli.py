@@ -17,6 +17,7 @@ from typing import Any
 
 from depal.errors import DataError
 from depal.logistics_cli import LOGISTICS_HANDLERS, add_logistics_commands
+from depal.run_cli import RUN_HANDLERS, add_run_command
 
 __all__ = ["main"]
 
@@ -106,6 +107,7 @@ def _parser() -> argparse.ArgumentParser:
     priority.add_argument("--out", required=True, metavar="OUT.png")
 
     add_logistics_commands(commands)  # db, request: src/depal/logistics_cli.py
+    add_run_command(commands)  # run, the main job: src/depal/run_cli.py
     return parser
 
 
@@ -257,6 +259,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "generate": _cmd_generate,
         "plot": _cmd_plot,
         **LOGISTICS_HANDLERS,
+        **RUN_HANDLERS,
     }
     handler = handlers.get(args.command)
     if args.command == "experiment":

@@ -18,9 +18,9 @@ ones none; poses come from the simulator, with optional seeded noise. Imports Py
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet as p
@@ -202,6 +202,7 @@ class VisionSystem:
         position_noise: float = 0.0,
         yaw_noise: float = 0.0,
         face_tol: float = 0.01,
+        unreadable: Collection[str] = (),
     ) -> None:
         self.camera = camera
         self.rng = np.random.default_rng(seed)
@@ -213,9 +214,11 @@ class VisionSystem:
         self.position_noise = position_noise
         self.yaw_noise = yaw_noise
         self.face_tol = face_tol
+        self.unreadable = frozenset(unreadable)
+        """Cases whose label vision never reads (creased, glossy, printed on the back)."""
 
     @staticmethod
-    def for_cell(cell: Cell, **options: float | int) -> VisionSystem:
+    def for_cell(cell: Cell, **options: Any) -> VisionSystem:
         return VisionSystem(Camera.from_spec(cell.layout.camera), **options)  # type: ignore[arg-type]
 
     def perceive(
@@ -241,7 +244,7 @@ class VisionSystem:
                 front_ok or (silhouette > 0 and pixels / silhouette >= self.min_visible))
             # the draw happens for every candidate, so one case's luck never shifts another's
             lucky = bool(self.rng.random() < self.read_chance) if front_ok else False
-            recognised = detected and front_ok and lucky
+            recognised = detected and front_ok and lucky and box_id not in self.unreadable
             views[box_id] = BoxView(box_id, pixels, silhouette, front_px, front_sil, detected,
                                     recognised)
             if detected:

@@ -1,0 +1,318 @@
+"""The KR60 backend: the store task's primitives (``tasks/store.schema``) on the simulated cell.
+
+Each ``kr60_*`` primitive is a generator that drives one :class:`~depal.cell.CellRobot`
+skill slice by slice and yields the simulated seconds each slice took, so the executive's
+simulated clock and the cell's time advance together and other primitives (a message to
+the logistics system) run meanwhile. ``read_barcode`` asks the cell's barcode reader,
+``ask_target`` the logistics database. A failed motion raises :class:`MotionError`: a
+failed attempt, which the executive retries. Imports PyBullet, Pinocchio and OMPL
+(through :mod:`depal.cell`).
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable, Generator, Iterator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from depal.errors import DepalError
+from depal.logistics import LogisticsError
+from htnexec import Context, primitive
+
+if TYPE_CHECKING:
+    from depal.cell import CellRobot, MotionReport, Steps
+    from depal.logistics import LogisticsDB
+
+__all__ = ["BoxRecord", "KR60Backend", "MotionError", "ReaderError"]
+
+
+class MotionError(DepalError):
+    """A skill of the arm could not be done (no grasp, no motion, no room...); says why."""
+
+
+class ReaderError(DepalError):
+    """The barcode reader could not read the case held over it."""
+
+
+@dataclass(slots=True)
+class BoxRecord:
+    """What the run learnt about one case: SUMMARY.json's ``per_box`` row, and more."""
+
+    id: str
+    barcode: str | None = None
+    target: str | None = None
+    grasp: str | None = None
+    """The grasp mode of the take that stored it (``vertical`` or ``horizontal``)."""
+    recognised_by: str | None = None
+    """``vision`` (the camera read the label) or ``reader`` (the barcode reader did)."""
+    take_started: float | None = None
+    """Simulated time at which the first ``kr60_approach`` of the case started."""
+    stored_at: float | None = None
+    """Simulated time at which ``kr60_release`` ended with the case in its compartment."""
+    plan_s: float = 0.0
+    """Wall seconds spent planning the case's motions (OMPL, IK)."""
+    attempts: int = 0
+    """Takes: how often the case was lifted (a case dropped in transit is taken again)."""
+    drops: int = 0
+    grasp_failures: int = 0
+
+    @property
+    def cycle_s(self) -> float | None:
+        if self.take_started is None or self.stored_at is None:
+            return None
+        return self.stored_at - self.take_started
+
+    def to_json(self) -> dict[str, Any]:
+        """One ``per_box`` entry of SUMMARY.json (DESIGN §5)."""
+        cycle = self.cycle_s
+        return {
+            "id": self.id,
+            "barcode": self.barcode,
+            "target": self.target,
+            "grasp": self.grasp,
+            "recognised_by": self.recognised_by,
+            "cycle_s": round(cycle, 3) if cycle is not None else None,
+            "plan_s": round(self.plan_s, 3),
+            "attempts": self.attempts,
+        }
+
+
+class KR60Backend:
+    """The store task's primitives on one :class:`~depal.cell.CellRobot` (an htnexec backend).
+
+    World attributes written, per case: ``approached``, ``taken``, ``at_reader``,
+    ``barcode``, ``known``, ``target``, ``at_target``, ``stored`` (the store task's
+    conditions) and ``given_up`` (a reason: the run deallocates that store task).
+
+    - ``fault_drop``: chance per transfer that the suction fails on the way (seeded by
+      ``seed``, independent of everything else); the case falls, the store task's
+      ``take`` is enabled again and the case is taken again, up to ``max_takes``.
+    - ``on_stored(record)`` is called when a case is stored (the run prints a line).
+    """
+
+    NETWORK_S = 0.05
+    """Simulated round trip of a query to the logistics system."""
+
+    def __init__(
+        self,
+        robot: CellRobot,
+        db: LogisticsDB,
+        *,
+        fault_drop: float = 0.0,
+        seed: int = 0,
+        max_takes: int = 3,
+        max_grasp_failures: int = 3,
+        on_stored: Callable[[BoxRecord], Any] | None = None,
+    ) -> None:
+        if not 0.0 <= fault_drop <= 1.0:
+            raise ValueError(f"fault_drop must be in [0, 1], got {fault_drop}")
+        self.robot = robot
+        self.cell = robot.cell
+        self.db = db
+        self.fault_drop = fault_drop
+        self._faults = random.Random(f"depal fault-drop {seed}")
+        self.max_takes = max_takes
+        self.max_grasp_failures = max_grasp_failures
+        self.on_stored = on_stored
+        self.records: dict[str, BoxRecord] = {}
+        self.stored: list[str] = []
+        """Cases stored, first stored first."""
+        self.collapsed: dict[str, float] = {}
+        """Cases that moved or tipped without being handled → when it was first seen."""
+        self.stale = True
+        """The cell changed since the last perception (a case left, fell or was placed)."""
+        self.dropped: str | None = None
+        """The case that fell in transit and has not been perceived since."""
+        self.motion_plan_s = 0.0
+        """Planning seconds of motions that belong to no case (going home, putting back)."""
+
+    def record(self, box: str) -> BoxRecord:
+        rec = self.records.get(box)
+        if rec is None:
+            rec = self.records[box] = BoxRecord(box)
+        return rec
+
+    # -- helpers ---------------------------------------------------------------------------
+
+    def catch_up(self, ctx: Context) -> Iterator[float]:
+        """Line the cell's time up with the executive's before the arm moves.
+
+        The cases are at rest between motions, so an idle arm's seconds need no physics:
+        the cell's time just moves on. After a safe stop the cell is ahead by the braking
+        time: the primitive waits that out first.
+        """
+        gap = ctx.now - self.cell.time
+        if gap > 1e-9:
+            self.cell.time = ctx.now
+        elif gap < -1e-9:
+            yield -gap
+
+    def skill(self, box: str | None, steps: Steps) -> Generator[float, None, MotionReport]:
+        """Run a skill's steps (re-yielding its seconds) and book its planning time."""
+        report = yield from steps
+        if box is None:
+            self.motion_plan_s += report.plan_s
+        else:
+            self.record(box).plan_s += report.plan_s
+        return report
+
+    def check_collapses(self) -> list[str]:
+        """Cases that moved without being handled since the last check (DESIGN §5)."""
+        moved = self.cell.moved_boxes()
+        for box in moved:
+            self.collapsed.setdefault(box, self.cell.time)
+        self.cell.snapshot()
+        return moved
+
+    def give_up(self, ctx: Context, box: str, reason: str) -> None:
+        ctx.world.set(box, "given_up", reason)
+
+    def safe_stop(self, ctx: Context) -> None:
+        """The cancel hook of the arm's primitives: brake to rest, keep a held case held."""
+        self.robot.stop()
+
+    # -- the primitives --------------------------------------------------------------------
+
+    def primitives(self) -> dict[str, Callable[..., Any]]:
+        """name → primitive, as htnexec wants a backend (DESIGN §4)."""
+        robot, cell = self.robot, self.cell
+        stop = self.safe_stop
+
+        @primitive(resources=("arm",), on_cancel=stop)
+        def kr60_approach(ctx: Context) -> Iterator[float]:
+            """Plan to the pre-grasp of the case and go straight onto its face."""
+            (box,) = ctx.args
+            yield from self.catch_up(ctx)
+            rec = self.record(box)
+            if rec.take_started is None:
+                rec.take_started = cell.time
+            # the mode Algorithm 1 found first; any mode when that attempt failed
+            mode = ctx.world.get(box, "grasp_mode") if ctx.attempt == 1 else None
+            report = yield from self.skill(box, robot.approach_steps(box, mode))
+            if not report.ok:
+                raise MotionError(report.reason)
+            ctx.world.set(box, "approached", True)
+
+        @primitive(resources=("arm", "gripper"), on_cancel=stop)
+        def kr60_grasp(ctx: Context) -> Iterator[float]:
+            """Suction on and lift; on failure let go, back off and approach again."""
+            (box,) = ctx.args
+            yield from self.catch_up(ctx)
+            rec = self.record(box)
+            held_mode = None
+            report = yield from self.skill(box, robot.grasp_steps())
+            if report.ok and cell.held is not None:
+                held_mode = cell.held.mode
+            if held_mode is None:
+                yield from self.skill(box, robot.back_off_steps())
+                ctx.world.unset(box, "approached")
+                rec.grasp_failures += 1
+                if rec.grasp_failures >= self.max_grasp_failures:
+                    self.give_up(ctx, box, f"cannot take it ({report.reason})")
+                raise MotionError(report.reason)
+            rec.attempts += 1
+            rec.grasp = str(held_mode)
+            self.stale = True
+            self.check_collapses()
+            ctx.world.set(box, "taken", True)
+
+        @primitive(resources=("arm",), on_cancel=stop)
+        def kr60_to_reader(ctx: Context) -> Iterator[float]:
+            """Hold the case over the barcode reader's window."""
+            (box,) = ctx.args
+            yield from self.catch_up(ctx)
+            report = yield from self.skill(box, robot.to_reader_steps())
+            if not report.ok:
+                raise MotionError(report.reason)
+            ctx.world.set(box, "at_reader", True)
+
+        @primitive(resources=("barcode_reader",))
+        def read_barcode(ctx: Context) -> None:
+            """The reader reads the label of the case held over it (the dwell was in to_reader)."""
+            (box,) = ctx.args
+            code = cell.specs[box].barcode if box in cell.specs else None
+            if not cell.reader_reads(box):
+                raise ReaderError(f"{box} is not over the reader's window")
+            if not code:
+                raise ReaderError(f"{box} has no readable label")
+            rec = self.record(box)
+            rec.barcode, rec.recognised_by = code, "reader"
+            ctx.world.set(box, "barcode", code)
+            ctx.world.set(box, "known", True)
+
+        @primitive(resources=("network",))
+        def ask_target(ctx: Context) -> Iterator[float]:
+            """Ask the logistics database where the case's product is stored."""
+            (box,) = ctx.args
+            barcode = ctx.world.get(box, "barcode")
+            yield self.NETWORK_S
+            target = self.db.target_for(str(barcode)) if barcode else None
+            if target is None:
+                raise LogisticsError(f"barcode {barcode}: no product in the catalogue, no target")
+            if target not in cell.compartments:
+                raise LogisticsError(f"barcode {barcode}: target {target} is not in this cell")
+            self.record(box).target = target
+            ctx.world.set(box, "target", target)
+
+        @primitive(resources=("arm", "gripper"), preemptible=False)
+        def kr60_transfer(ctx: Context) -> Iterator[float]:
+            """Carry the case into its compartment (a case in the air: never cancelled)."""
+            (box,) = ctx.args
+            yield from self.catch_up(ctx)
+            target = str(ctx.world.get(box, "target"))
+            drop_at = None
+            if self.fault_drop > 0 and self._faults.random() < self.fault_drop:
+                drop_at = self._faults.uniform(0.05, 0.4)
+            report = yield from self.skill(box, robot.transfer_steps(target, drop_at))
+            if report.dropped:
+                # out of the camera's way, so that the case can be looked for
+                yield from self.skill(box, robot.home_steps())
+                rec = self.record(box)
+                rec.drops += 1
+                self.stale = True
+                self.dropped = box
+                self.check_collapses()
+                for attr in ("taken", "approached", "at_reader"):
+                    ctx.world.unset(box, attr)
+                if rec.attempts >= self.max_takes:
+                    self.give_up(ctx, box, f"dropped in transit {rec.drops} times")
+                return
+            if not report.ok:
+                if (report.reason or "").startswith(("no room", "cannot place")):
+                    # the compartment will not empty itself: trying again is no use
+                    self.give_up(ctx, box, str(report.reason))
+                raise MotionError(report.reason)
+            self.check_collapses()
+            ctx.world.set(box, "at_target", True)
+
+        @primitive(resources=("arm", "gripper"), on_cancel=stop)
+        def kr60_release(ctx: Context) -> Iterator[float]:
+            """Suction off, let the case settle, back out; log it in the database."""
+            (box,) = ctx.args
+            yield from self.catch_up(ctx)
+            target = str(ctx.world.get(box, "target"))
+            report = yield from self.skill(box, robot.release_steps())
+            if not report.ok:
+                raise MotionError(report.reason)
+            self.stale = True
+            self.check_collapses()
+            ctx.world.unset(box, "taken")
+            if not cell.in_compartment(box, target):
+                where = cell.compartment_of(box) or "outside every compartment"
+                self.give_up(ctx, box, f"released, but it came to rest {where}, not in {target}")
+                return
+            rec = self.record(box)
+            rec.stored_at = cell.time
+            self.db.record_stored(box, rec.barcode, target, cell.time)
+            self.stored.append(box)
+            ctx.world.unset(box, "requested")
+            ctx.world.set(box, "stored", True)
+            if self.on_stored is not None:
+                self.on_stored(rec)
+
+        return {
+            f.__name__: f
+            for f in (kr60_approach, kr60_grasp, kr60_to_reader, read_barcode, ask_target,
+                      kr60_transfer, kr60_release)
+        }

@@ -1,0 +1,271 @@
+"""depal run end to end: the real cell (PyBullet, Pinocchio, OMPL) and SQLite, no mocks.
+
+Small built-in pallets (2-4 cases) keep each run to a few seconds of wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+pytest.importorskip("ompl")
+
+from depal import run_cli
+from depal.cli import main
+from depal.logistics import LogisticsDB
+from depal.models import Pallet
+from depal.run import (
+    DEFAULT_BOXES,
+    DEFAULT_SEED,
+    DepalletizingRun,
+    RunConfig,
+    builtin_pallet,
+)
+from htnexec import EventKind
+
+SUMMARY_KEYS = ["boxes", "stored", "failed", "speed", "sim_time_s", "wall_time_s", "collapses",
+                "per_box"]
+PER_BOX_KEYS = ["id", "barcode", "target", "grasp", "recognised_by", "cycle_s", "plan_s",
+                "attempts"]
+
+
+def quiet(_text: str) -> None:
+    pass
+
+
+def run_job(config: RunConfig, events: list | None = None):
+    """Run to the end; returns (summary, where each case stands, the cell's check)."""
+    on_event = events.append if events is not None else None
+    with DepalletizingRun(config, on_event=on_event, warn=quiet) as job:
+        summary = job.run()
+        inside = {r.id: job.cell.in_compartment(r.id, r.target) for r in summary.per_box}
+        return summary, inside, job
+
+
+def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
+    db_path = tmp_path / "run.sqlite"
+    summary, inside, job = run_job(RunConfig(seed=0, boxes=3, db=db_path))
+    # every case stored, each inside the compartment the database gives for its barcode
+    assert summary.ok and summary.stored == summary.boxes == 3
+    assert all(inside.values()), inside
+    data = summary.to_json()
+    assert list(data) == SUMMARY_KEYS
+    assert isinstance(data["boxes"], int) and isinstance(data["stored"], int)
+    assert data["failed"] == [] and data["collapses"] == 0 and data["speed"] == 1.0
+    assert data["wall_time_s"] > 0 and 15 < data["sim_time_s"] < 60
+    with LogisticsDB(db_path) as db:
+        shown = db.show()
+        for row in data["per_box"]:
+            assert list(row) == PER_BOX_KEYS
+            assert row["grasp"] in ("vertical", "horizontal")
+            assert row["recognised_by"] in ("vision", "reader")
+            assert row["target"] == db.target_for(row["barcode"])
+            assert 3 < row["cycle_s"] < 30 and row["plan_s"] >= 0 and row["attempts"] == 1
+        assert [s["id"] for s in shown["stored"]] == [r["id"] for r in data["per_box"]]
+        assert shown["pending"] == []
+        assert db.run_info()["status"] == "done"
+    # the cycles follow one another on the simulated clock
+    times = [s["time"] for s in shown["stored"]]
+    assert times == sorted(times) and times[-1] <= data["sim_time_s"] + 1e-6
+    json.dumps(data)  # JSON all the way down
+
+
+def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
+    events: list = []
+    summary, inside, _ = run_job(RunConfig(seed=0, boxes=2, unreadable=frozenset({"b1"})),
+                                 events)
+    by_id = {r.id: r for r in summary.per_box}
+    assert summary.ok and all(inside.values())
+    assert by_id["b1"].recognised_by == "reader" and by_id["b1"].barcode
+    assert by_id["b2"].recognised_by == "vision"
+    started = [e.primitive for e in events if e.kind is EventKind.STARTED]
+    assert started.count("kr60_to_reader") == 1 and started.count("read_barcode") == 1
+    # the query for the target waits for the reader: it follows read_barcode(b1)
+    order = [(e.primitive, e.path.rsplit("(", 1)[-1]) for e in events
+             if e.kind is EventKind.STARTED]
+    assert order.index(("read_barcode", "b1)")) < order.index(("ask_target", "b1)"))
+
+
+def test_a_request_through_the_database_makes_its_case_come_earlier(tmp_path):
+    # two rows of two cases; vision reads the labels of the front row only (the paper's
+    # rule: a request steers the selection once its case is recognised)
+    pallet = builtin_pallet(0, 4)
+    plain, _, _ = run_job(RunConfig(pallet=pallet, seed=0))
+    order = [r.id for r in plain.per_box]
+    last = order[1]  # the front row's second case
+    db_path = tmp_path / "req.sqlite"
+    with LogisticsDB(db_path) as db:  # as `depal db import-manifest` and `depal request` do
+        db.load_catalogue()
+        db.import_manifest(pallet)
+        db.request(last, 1.0)
+    asked, inside, _ = run_job(RunConfig(db=db_path, seed=0))
+    asked_order = [r.id for r in asked.per_box]
+    assert asked.ok and all(inside.values())
+    assert sorted(asked_order) == sorted(order)
+    assert asked_order.index(last) == 0, (order, asked_order)
+    with LogisticsDB(db_path) as db:
+        (request,) = db.show()["requests"]
+    assert request["box"] == last and request["made"] == 0.0 and request["met"] > 0
+
+
+def test_a_killed_run_resumes_and_stores_every_case_once(tmp_path):
+    db_path = tmp_path / "resume.sqlite"
+    # killed in the middle of the second case's motions: one case stored
+    first, _, _ = run_job(RunConfig(seed=0, boxes=4, db=db_path, max_sim_s=12.0))
+    assert first.stored == 1 and first.stopped
+    with LogisticsDB(db_path) as db:
+        assert db.run_info()["status"] == "stopped"
+        assert len(db.pending()) == 3
+    # nothing but the database: the pallet is its manifest less the stored case
+    second, inside, job = run_job(RunConfig(db=db_path, resume=True))
+    assert second.boxes == 3 and second.stored == 3 and second.ok and all(inside.values())
+    assert job.stored_before == [first.per_box[0].id]
+    with LogisticsDB(db_path) as db:
+        stored = [s["id"] for s in db.show()["stored"]]
+        times = [s["time"] for s in db.show()["stored"]]
+    assert sorted(stored) == ["b1", "b2", "b3", "b4"] and len(set(stored)) == 4
+    assert times == sorted(times)  # the resumed clock goes on from the last record
+    # a second resume finds nothing left
+    third, _, _ = run_job(RunConfig(db=db_path, resume=True))
+    assert third.boxes == 0 and third.stored == 0 and third.ok
+
+
+def test_a_case_dropped_in_transit_is_perceived_and_taken_again():
+    # seed 1 with a 30 % chance per transfer: one case drops once, near the pallet
+    summary, inside, _ = run_job(RunConfig(seed=1, boxes=4, fault_drop=0.3))
+    attempts = {r.id: r.attempts for r in summary.per_box}
+    assert summary.ok and all(inside.values()), summary.failed
+    assert sorted(attempts.values()) == [1, 1, 1, 2], attempts
+    dropped = next(r for r in summary.per_box if r.attempts == 2)
+    assert dropped.drops == 1
+
+
+def test_a_case_with_no_product_is_put_back_and_reported():
+    pallet = builtin_pallet(0, 3)
+    boxes = [b.model_copy(update={"barcode": "9990000000001"}) if b.id == "b3" else b
+             for b in pallet.boxes]
+    warnings: list[str] = []
+    with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=warnings.append) as job:
+        summary = job.run()
+        # the other cases are stored; b3 was taken (vision read it) and put back down
+        assert summary.stored == 2 and not summary.ok
+        assert job.cell.held is None and job.cell.compartment_of("b3") is None
+        assert np.allclose(job.cell.box_pose("b3")[0], boxes[2].center, atol=0.02)
+    assert warnings == ["box b3: barcode 9990000000001 has no product (no target)"]
+    ((box, reason),) = summary.failed
+    assert box == "b3" and reason.startswith("ask_target(b3) failed: LogisticsError")
+
+
+def test_the_same_seed_gives_the_same_event_log_and_summary():
+    runs = []
+    for _ in range(2):
+        events: list = []
+        summary, _, _ = run_job(RunConfig(seed=2, boxes=3), events)
+        data = summary.to_json()
+        data.pop("wall_time_s")
+        for row in data["per_box"]:
+            row.pop("plan_s")  # measured planning time (wall clock), not simulated
+        runs.append(([e.to_dict() for e in events], data))
+    (events_a, summary_a), (events_b, summary_b) = runs
+    assert summary_a == summary_b
+    assert len(events_a) == len(events_b) > 100
+    assert events_a == events_b
+
+
+def test_cancelling_a_motion_is_a_safe_stop_that_keeps_the_case_held():
+    config = RunConfig(seed=0, boxes=2, unreadable=frozenset({"b1"}))
+    events: list = []
+    with DepalletizingRun(config, on_event=events.append, warn=quiet) as job:
+        ex = job.executive
+        ex.allocate("depalletize(pallet)")
+
+        def on_the_way_to_the_reader() -> bool:
+            return any(n.name == "kr60_to_reader" and n.job is not None for n in ex.nodes())
+
+        ex.run(until=on_the_way_to_the_reader)
+        assert on_the_way_to_the_reader() and job.robot.motion is not None
+        box, tree = job.loop.current
+        ex.deallocate(tree, "test")  # pre-empts kr60_to_reader mid-motion
+        # the arm braked to rest on its path, the case is still on the pad
+        assert job.robot.motion is None
+        assert job.cell.held is not None and job.cell.held.box == box
+        assert [e.primitive for e in events if e.kind is EventKind.CANCELLED] == [
+            "kr60_to_reader"]
+        # the run goes on: the case is put back where it was, the other one is stored
+        summary = job.run()
+    assert summary.stored == 1 and [f[0] for f in summary.failed] == [box]
+    assert job.cell.held is None
+
+
+def test_depal_run_prints_lines_and_writes_the_summary(tmp_path, capsys):
+    out = tmp_path / "SUMMARY.json"
+    assert main(["run", "--boxes", "2", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert list(data) == SUMMARY_KEYS and data["stored"] == 2 == data["boxes"]
+    printed = capsys.readouterr().out
+    lines = [line for line in printed.splitlines() if " stored " in line]
+    assert len(lines) == 2 and all("\x1b" not in line for line in lines)
+    assert "stored 2 of 2 boxes" in printed and "mean cycle" in printed
+
+
+def test_depal_run_usage_errors(capsys):
+    assert main(["run", "--resume"]) == 2
+    assert "--resume needs --db" in capsys.readouterr().err
+    assert main(["run", "--pallet", "x.json", "--boxes", "3"]) == 2
+    assert main(["run", "--speed", "0"]) == 2
+    assert main(["run", "--fault-drop", "1.5"]) == 2
+    assert (run_cli.DEFAULT_SEED, run_cli.DEFAULT_BOXES) == (DEFAULT_SEED, DEFAULT_BOXES)
+
+
+@pytest.mark.slow
+def test_the_default_run_stores_its_eight_cases_well_within_a_minute(tmp_path):
+    out = tmp_path / "SUMMARY.json"
+    start = time.perf_counter()
+    assert main(["run", "--json", str(out)]) == 0
+    wall = time.perf_counter() - start
+    data = json.loads(out.read_text())
+    assert data["boxes"] == data["stored"] == DEFAULT_BOXES and data["failed"] == []
+    assert wall < 40
+
+
+@pytest.mark.slow
+def test_a_process_killed_mid_run_resumes_from_the_database(tmp_path):
+    db_path = tmp_path / "kill.sqlite"
+    cmd = [sys.executable, "-m", "depal.cli", "run", "--boxes", "4", "--db", str(db_path)]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env,
+                            text=True)
+    assert proc.stdout is not None
+    for line in proc.stdout:  # kill it as soon as the first case is stored
+        if " stored " in line:
+            proc.send_signal(signal.SIGKILL)
+            break
+    proc.wait(timeout=60)
+    with LogisticsDB(db_path) as db:
+        before = [s["id"] for s in db.show()["stored"]]
+    assert 1 <= len(before) < 4
+    again = subprocess.run([*cmd[:4], "--resume", "--db", str(db_path)], capture_output=True,
+                           text=True, timeout=120, env=env)
+    assert again.returncode == 0, again.stderr
+    with LogisticsDB(db_path) as db:
+        stored = [s["id"] for s in db.show()["stored"]]
+        assert db.pending() == []
+    assert stored[: len(before)] == before and sorted(stored) == ["b1", "b2", "b3", "b4"]
+
+
+def test_examples_run_default_is_a_script_that_runs():
+    script = Path(__file__).resolve().parents[2] / "examples" / "run_default.py"
+    assert script.is_file()
+    source = script.read_text()
+    compile(source, str(script), "exec")
+    assert "RunConfig" in source and "DepalletizingRun" in source
