@@ -5,8 +5,10 @@ parameter positions; a grounded node then evaluates it by passing the tuple of
 its argument values. That keeps each live node down to two tuples instead of a
 grounded copy of every condition, and evaluation to a few Python calls.
 
-Closed world: a reference to a value the world does not hold is false, and so
-is any comparison with it (``!=`` included).
+Closed world: a reference to a value the world does not hold (or holds as JSON
+``null``) is false, and so is any comparison with it (``!=`` included). Values of
+kinds that do not order (``"3" < 2``, ``true < 1``, objects) make ``<``-like
+comparisons false; a boolean never equals a number.
 """
 
 from __future__ import annotations
@@ -98,7 +100,10 @@ class CompiledCondition:
         return [(ents[e] if isinstance(e, int) else e, a) for e, a in self._reads]
 
     def text(self, params: tuple[str, ...], vals: Args) -> str:
-        env = {p: Const(v, isinstance(v, str) and not _bare(v)) for p, v in zip(params, vals)}
+        env = {
+            p: Const(v, isinstance(v, str) and not _bare(v))
+            for p, v in zip(params, vals, strict=False)
+        }
         return format_condition(ground(self.source, env))
 
     def __call__(self, data: WorldData, ents: Args, vals: Args) -> bool:
@@ -161,15 +166,24 @@ def _compile(c: Condition, index: dict[str, int]) -> Fn:
     if isinstance(c, Compare):
         left, right, op = _getter(c.left, index), _getter(c.right, index), _OPS[c.op]
 
+        ne = op is operator.ne
+        equality = ne or op is operator.eq
+
         def compare(d: WorldData, e: Args, v: Args) -> bool:
             a = left(d, e, v)
             b = right(d, e, v)
-            if a is MISSING or b is MISSING:
+            if a is MISSING or b is MISSING or a is None or b is None:
                 return False
+            if (a.__class__ is bool) is not (b.__class__ is bool):
+                # JSON's true is not Python's 1: not equal, and not ordered either.
+                return ne
             try:
-                return bool(op(a, b))
+                result = bool(op(a, b))
             except TypeError:  # "3" < 2: incomparable values make the comparison false
                 return False
+            if result and not equality and isinstance(a, bool):
+                return False  # false < true is no order a task file should rely on
+            return result
 
         return compare
     if isinstance(c, Not):
@@ -186,6 +200,11 @@ def _compile(c: Condition, index: dict[str, int]) -> Fn:
             return lambda d, e, v: all(f(d, e, v) for f in fns)
         return lambda d, e, v: any(f(d, e, v) for f in fns)
     raise TypeError(f"not a condition: {c!r}")
+
+
+def compile_condition(c: Condition, params: tuple[str, ...] = ()) -> CompiledCondition:
+    """Compile a condition once; call the result with ``(world data, entities, values)``."""
+    return CompiledCondition(c, params)
 
 
 def evaluate(c: Condition, data: WorldData) -> bool:

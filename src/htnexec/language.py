@@ -11,7 +11,7 @@ import json
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Union
+from typing import NamedTuple
 
 __all__ = [
     "And",
@@ -29,18 +29,25 @@ __all__ = [
     "Span",
     "Term",
     "Var",
+    "format_call",
+    "format_condition",
     "format_schema",
+    "format_schemata",
+    "format_term",
     "format_value",
     "ground",
     "variables",
 ]
 
-Scalar = Union[str, int, float]
+Scalar = str | int | float
 
 
-@dataclass(frozen=True, slots=True)
-class Span:
-    """Where a piece of syntax came from (1-based line and column)."""
+class Span(NamedTuple):
+    """Where a piece of syntax came from (1-based line and column; 0 when made by hand).
+
+    A named tuple rather than a dataclass: the parser makes one per name and number
+    of a file, and a tuple is five times cheaper to make.
+    """
 
     file: str = "<string>"
     line: int = 0
@@ -69,7 +76,7 @@ class Const:
     span: Span = field(default=NOSPAN, compare=False, repr=False)
 
 
-Term = Union[Var, Const]
+Term = Var | Const
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,7 +102,7 @@ class Ref:
         return b.name if isinstance(b, Var) else _entity_name(b.value)
 
 
-Operand = Union[Ref, Var, Const]
+Operand = Ref | Var | Const
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,7 +133,7 @@ class Or:
     span: Span = field(default=NOSPAN, compare=False, repr=False)
 
 
-Condition = Union[BoolLit, Ref, Compare, Not, And, Or]
+Condition = BoolLit | Ref | Compare | Not | And | Or
 
 
 @dataclass(frozen=True, slots=True)
@@ -210,11 +217,19 @@ def format_value(value: Scalar) -> str:
 
 
 def format_term(t: Term) -> str:
+    """A term as written: a variable, a bare name, a number, ``true``/``false`` or a string.
+
+    A bare name prints bare even when it is a keyword: the parser only reads one where
+    the keyword cannot stand (``take(and)``), so it reads it back the same.
+    """
     if isinstance(t, Var):
         return t.name
+    value = t.value
     if t.quoted:
-        return json.dumps(t.value, ensure_ascii=False)
-    return format_value(t.value)
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, str) and _PLAIN_NAME.match(value):
+        return value
+    return format_value(value)
 
 
 def format_call(c: Call) -> str:
@@ -225,7 +240,12 @@ def format_call(c: Call) -> str:
 
 def _format_ref(r: Ref) -> str:
     base = r.base
-    head = base.name if isinstance(base, Var) else _entity_name(base.value)
+    if isinstance(base, Var):
+        head = base.name
+    elif isinstance(base.value, str) and not base.quoted and _PLAIN_NAME.match(base.value):
+        head = base.value
+    else:  # grounded with a number or a string that is not a name: shown, not re-read
+        head = _entity_name(base.value)
     return ".".join((head, *r.path))
 
 
@@ -256,14 +276,16 @@ def format_condition(c: Condition) -> str:
         inner = format_condition(c.operand)
         return f"not {inner}" if _prec(c.operand) >= 3 else f"not ({inner})"
     if isinstance(c, And | Or):
+        if not c.items:  # only built by hand: the empty and/or are true/false
+            return "true" if isinstance(c, And) else "false"
         word = " and " if isinstance(c, And) else " or "
         mine = _prec(c)
         parts = []
         for item in c.items:
             text = format_condition(item)
-            # Same-kind children only appear nested when built by hand; bracket them
-            # so the printed text parses back to the same tree.
-            parts.append(f"({text})" if _prec(item) <= mine else text)
+            # ``and`` inside ``and`` needs no brackets (the parser flattens it anyway);
+            # only a looser operator does: ``(a or b) and c``.
+            parts.append(f"({text})" if _prec(item) < mine else text)
         return word.join(parts)
     raise TypeError(f"not a condition: {c!r}")
 

@@ -21,8 +21,8 @@ from .errors import (
     SchemaSyntaxError,
     TaskError,
 )
-from .language import BoolLit, Call, Const, Schema, Span, Var, variables
-from .parser import parse_call, parse_schemata
+from .language import And, BoolLit, Call, Compare, Const, Not, Or, Ref, Schema, Span, Var
+from .parser import _no_gc, parse_call, parse_schemata
 
 __all__ = ["Repository", "SchemaPlan"]
 
@@ -50,6 +50,8 @@ class Repository:
         self.sources: dict[str, str] = dict(sources or {})
         self.diagnostics: list[Diagnostic] = []
         self._plans: dict[tuple[str, int], SchemaPlan] = {}
+        self._lines: dict[str, list[str]] = {}
+        self._suggester: _Suggester | None = None
         self._all: list[Schema] = list(schemata)
         self._index()
 
@@ -83,6 +85,8 @@ class Repository:
                     sources[str(f)] = f.read_text(encoding="utf-8")
                 except UnicodeDecodeError as e:
                     raise ConfigurationError(f"{f}: not UTF-8 text ({e.reason})") from None
+                except OSError as e:
+                    raise ConfigurationError(f"{f}: cannot read it ({e.strerror})") from None
         return cls._from_sources(sources)
 
     @classmethod
@@ -96,9 +100,10 @@ class Repository:
             except SchemaError as e:
                 diags.extend(e.diagnostics)
                 syntax_failed = True
-        repo = cls(schemata, sources)
-        repo.syntax_failed = syntax_failed
-        repo.diagnostics = diags + repo.check()
+        with _no_gc():
+            repo = cls(schemata, sources)
+            repo.syntax_failed = syntax_failed
+            repo.diagnostics = diags + repo.check()
         return repo
 
     syntax_failed = False
@@ -127,10 +132,13 @@ class Repository:
     # ------------------------------------------------------------ checks
 
     def _diag(self, sev: str, msg: str, span: Span, hint: str | None = None) -> Diagnostic:
-        text = self.sources.get(span.file)
         line = None
-        if text is not None and span.line:
-            lines = text.splitlines()
+        if span.line:
+            lines = self._lines.get(span.file)
+            if lines is None:
+                text = self.sources.get(span.file)
+                # Lines as the parser counts them: only "\n" ends one.
+                lines = self._lines[span.file] = text.split("\n") if text is not None else []
             line = lines[span.line - 1] if span.line <= len(lines) else None
         return Diagnostic(sev, msg, span.file, span.line, span.column, line, hint)
 
@@ -138,7 +146,7 @@ class Repository:
         """Every static error and warning of DESIGN.md §2, in file order."""
         out: list[Diagnostic] = []
         for first, again in self._duplicates:
-            where = f"{first.span.file}:{first.span.line}"
+            where = f"{first.span.file}:{first.span.line}:{first.span.column}"
             out.append(self._diag(
                 "error",
                 f"schema {again.name}/{len(again.head.args)} is defined twice (first at {where})",
@@ -155,7 +163,7 @@ class Repository:
         out: list[Diagnostic] = []
         params: dict[str, Var] = {}
         for a in s.head.args:
-            if not isinstance(a, Var):
+            if type(a) is not Var:
                 out.append(self._diag(
                     "error",
                     f"parameter {_show(a)} of {s.name} is a constant; a head takes variables",
@@ -167,71 +175,86 @@ class Repository:
                 ))
             else:
                 params[a.name] = a
-
-        def unbound(node: object, what: str) -> None:
-            for v in variables(node):  # type: ignore[arg-type]
-                if v.name not in params:
-                    out.append(self._diag(
-                        "error",
-                        f"variable {v.name} in {what} is not a parameter of {s.name}",
-                        v.span,
-                        f"add it to the head ({s.name}({', '.join([*params, v.name])})) "
-                        "or use a constant",
-                    ))
-
+        schemata = self.schemata
         for e in s.entries:
-            sig = e.call.signature
-            if sig not in self.schemata:
-                arities = self._by_name.get(e.call.name)
+            call = e.call
+            # A file that did not parse may define it: say nothing rather than guess.
+            if (call.name, len(call.args)) not in schemata and not self.syntax_failed:
+                arities = self._by_name.get(call.name)
                 if arities:
-                    want = " or ".join(str(n) for n in sorted(arities))
                     out.append(self._diag(
                         "error",
-                        f"{e.call.name} takes {want} argument(s), "
-                        f"but is called with {len(e.call.args)}",
-                        e.call.span,
+                        f"{call.name} takes {_arguments(arities)}, "
+                        f"but is called with {len(call.args)}",
+                        call.span,
                     ))
                 else:
                     out.append(self._diag(
                         "error",
-                        f"subtask {e.call.name}/{len(e.call.args)} names no schema",
-                        e.call.span,
-                        _suggest(e.call.name, self._by_name),
+                        f"subtask {call.name}/{len(call.args)} names no schema",
+                        call.span,
+                        self._suggest(call.name),
                     ))
-            unbound(e.call, f"subtask {e.call.name}")
-            unbound(e.pre, f"the precondition of {e.call.name}")
-        unbound(s.post, f"the postcondition of {s.name}")
+            for node, what in ((call, "subtask"), (e.pre, "the precondition of")):
+                for v in _unbound(node, params):
+                    out.append(self._unbound_diag(s, params, v, f"{what} {call.name}"))
+        for v in _unbound(s.post, params):
+            out.append(self._unbound_diag(s, params, v, f"the postcondition of {s.name}"))
         return out
 
+    def _unbound_diag(self, s: Schema, params: dict[str, Var], v: Var, what: str) -> Diagnostic:
+        return self._diag(
+            "error",
+            f"variable {v.name} in {what} is not a parameter of {s.name}",
+            v.span,
+            f"add it to the head ({s.name}({', '.join([*params, v.name])})) or use a constant",
+        )
+
+    def _suggest(self, name: str) -> str | None:
+        """``did you mean take?`` for a misspelt task name, or None."""
+        if self._suggester is None:
+            self._suggester = _Suggester(list(self._by_name))
+        close = self._suggester.closest(name)
+        return f"did you mean {close}?" if close else None
+
     def _check_recursion(self) -> list[Diagnostic]:
-        """Warn about cycles whose every edge is unconditionally true: nothing can stop them."""
-        out: list[Diagnostic] = []
-        graph: dict[tuple[str, int], list[tuple[tuple[str, int], Schema, int]]] = {}
+        """Warn about cycles whose every edge is unconditionally true: nothing can stop them.
+
+        Linear in the size of the repository: the strongly connected components of the
+        graph of ``true``-guarded calls (Tarjan's algorithm, without recursion), one
+        warning per component, showing its shortest cycle.
+        """
+        # Only schemata with an unconditional call can be on such a cycle; calls to
+        # others are left out before the search (most schemata are concrete).
+        graph: dict[tuple[str, int], list[tuple[tuple[str, int], int]]] = {}
         for sig, s in self.schemata.items():
-            graph[sig] = [
-                (e.call.signature, s, k)
+            edges = [
+                ((e.call.name, len(e.call.args)), k)
                 for k, e in enumerate(s.entries)
-                if isinstance(e.pre, BoolLit) and e.pre.value and e.call.signature in self.schemata
+                if type(e.pre) is BoolLit and e.pre.value
             ]
-        seen_cycles: set[frozenset[tuple[str, int]]] = set()
-        for start in graph:
-            stack = [(start, [start])]
-            while stack:
-                node, path = stack.pop()
-                for nxt, s, k in graph[node]:
-                    if nxt == start:
-                        key = frozenset(path)
-                        if key not in seen_cycles:
-                            seen_cycles.add(key)
-                            loop = " -> ".join(f"{n}/{a}" for n, a in [*path, start])
-                            out.append(self._diag(
-                                "warning",
-                                f"recursion {loop} has no precondition that could stop it",
-                                s.entries[k].call.span,
-                                "guard the recursive subtask with a precondition",
-                            ))
-                    elif nxt not in path and len(path) < 64:
-                        stack.append((nxt, [*path, nxt]))
+            if edges:
+                graph[sig] = edges
+        for sig, edges in graph.items():
+            graph[sig] = [(n, k) for n, k in edges if n in graph]
+        out: list[Diagnostic] = []
+        for component in _strongly_connected(graph):
+            first = component[0]
+            members = set(component)
+            if len(component) == 1 and all(n != first for n, _ in graph[first]):
+                continue
+            cycle, k = _shortest_cycle(first, graph, members)
+            names = [f"{n}/{a}" for n, a in [*cycle, first]]
+            if len(cycle) > 6:  # a long ring: its ends say enough
+                names = [*names[:3], "...", *names[-3:]]
+            loop = " -> ".join(names) + (f" ({len(cycle)} schemata)" if len(cycle) > 6 else "")
+            closing = self.schemata[cycle[-1]]
+            out.append(self._diag(
+                "warning",
+                f"recursion {loop} has no precondition that could stop it",
+                closing.entries[k].call.span,
+                "guard the recursive subtask with a precondition",
+            ))
         return out
 
     # ------------------------------------------------------------ grounding
@@ -241,11 +264,10 @@ class Repository:
         if s is None:
             arities = self._by_name.get(name)
             if arities:
-                want = " or ".join(str(n) for n in sorted(arities))
-                raise TaskError(f"task {name} takes {want} argument(s), not {arity}")
+                raise TaskError(f"task {name} takes {_arguments(arities)}, not {arity}")
             raise TaskError(
                 f"no task named {name}/{arity} in the repository"
-                + (f" ({_suggest(name, self._by_name)})" if self._by_name else " (it is empty)")
+                + (f" ({self._suggest(name)})" if self._by_name else " (it is empty)")
             )
         return s
 
@@ -278,17 +300,90 @@ class Repository:
         return plan
 
 
+def _arguments(arities: list[int]) -> str:
+    """``[1]`` → "1 argument"; ``[0, 2]`` → "0 or 2 arguments"."""
+    ns = sorted(arities)
+    return " or ".join(str(n) for n in ns) + (" argument" if ns == [1] else " arguments")
+
+
 def _show(t: object) -> str:
     from .language import format_term
 
     return format_term(t)  # type: ignore[arg-type]
 
 
-def _suggest(name: str, known: dict[str, list[int]]) -> str | None:
-    import difflib
+_NONE: list[Var] = []  # shared, never changed
 
-    close = difflib.get_close_matches(name, list(known), n=1)
-    return f"did you mean {close[0]}?" if close else None
+
+def _unbound(node: object, params: dict[str, Var]) -> list[Var]:
+    """The variables a condition or call mentions that are not parameters, in text order."""
+    t = type(node)
+    if t is Ref:  # the common cases: a condition that is one reference, true, a call
+        base = node.base  # type: ignore[attr-defined]
+        return _NONE if type(base) is not Var or base.name in params else [base]
+    if t is BoolLit:
+        return _NONE
+    if t is Call:
+        return [
+            a for a in node.args  # type: ignore[attr-defined]
+            if type(a) is Var and a.name not in params
+        ]
+    out: list[Var] = []
+    stack = [node]
+    while stack:
+        n = stack.pop()
+        t = type(n)
+        if t is Var:
+            if n.name not in params:  # type: ignore[attr-defined]
+                out.append(n)  # type: ignore[arg-type]
+        elif t is Ref:
+            stack.append(n.base)  # type: ignore[attr-defined]
+        elif t is And or t is Or:
+            stack.extend(reversed(n.items))  # type: ignore[attr-defined]
+        elif t is Not:
+            stack.append(n.operand)  # type: ignore[attr-defined]
+        elif t is Compare:
+            stack.extend((n.right, n.left))  # type: ignore[attr-defined]
+        elif t is Call:
+            stack.extend(reversed(n.args))  # type: ignore[attr-defined]
+    return out
+
+
+class _Suggester:
+    """The closest known name to a misspelt one, fast even among 100,000 names.
+
+    Small repositories ask :mod:`difflib` directly; large ones first narrow the
+    candidates to names within one deletion of each other (covering one typo:
+    a letter missing, extra, changed or, mostly, swapped), so that each question
+    costs a few dictionary look-ups instead of a scan of every name.
+    """
+
+    SMALL = 2000
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+        self.index: dict[str, list[str]] | None = None
+        if len(names) > self.SMALL:
+            self.index = {}
+            for n in names:
+                for key in _deletions(n):
+                    self.index.setdefault(key, []).append(n)
+
+    def closest(self, name: str) -> str | None:
+        import difflib
+
+        if self.index is None:
+            close = difflib.get_close_matches(name, self.names, n=1)
+            return close[0] if close else None
+        found = {c for key in _deletions(name) for c in self.index.get(key, ())}
+        found.discard(name)
+        if not found:
+            return None
+        return max(sorted(found), key=lambda c: difflib.SequenceMatcher(None, name, c).ratio())
+
+
+def _deletions(word: str) -> set[str]:
+    return {word, *(word[:i] + word[i + 1:] for i in range(len(word)))}
 
 
 def _schema_files(p: Path) -> list[Path]:
@@ -297,3 +392,76 @@ def _schema_files(p: Path) -> list[Path]:
     if p.is_file():
         return [p]
     raise ConfigurationError(f"{p}: no such file or folder")
+
+
+Signature = tuple[str, int]
+
+
+def _strongly_connected(
+    graph: dict[Signature, list[tuple[Signature, int]]],
+) -> list[list[Signature]]:
+    """Tarjan's strongly connected components, iteratively; members in first-seen order."""
+    index: dict[Signature, int] = {}
+    low: dict[Signature, int] = {}
+    on_stack: set[Signature] = set()
+    stack: list[Signature] = []
+    components: list[list[Signature]] = []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(graph[root]))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, edges = work[-1]
+            for nxt, _ in edges:
+                if nxt not in index:
+                    index[nxt] = low[nxt] = len(index)
+                    stack.append(nxt)
+                    on_stack.add(nxt)
+                    work.append((nxt, iter(graph[nxt])))
+                    break
+                if nxt in on_stack:
+                    low[node] = min(low[node], index[nxt])
+            else:
+                work.pop()
+                if work:
+                    parent = work[-1][0]
+                    low[parent] = min(low[parent], low[node])
+                if low[node] == index[node]:
+                    component: list[Signature] = []
+                    while True:
+                        member = stack.pop()
+                        on_stack.discard(member)
+                        component.append(member)
+                        if member == node:
+                            break
+                    component.sort(key=index.__getitem__)
+                    components.append(component)
+    components.sort(key=lambda c: index[c[0]])
+    return components
+
+
+def _shortest_cycle(
+    start: Signature,
+    graph: dict[Signature, list[tuple[Signature, int]]],
+    members: set[Signature],
+) -> tuple[list[Signature], int]:
+    """The shortest cycle through ``start`` inside its component (breadth first).
+
+    Returns the nodes from ``start`` on, and the entry index of the call that closes it.
+    """
+    parent: dict[Signature, Signature | None] = {start: None}
+    queue = [start]
+    for node in queue:  # the list grows while we walk it: a FIFO queue
+        for nxt, k in graph[node]:
+            if nxt == start:
+                path = [node]
+                while parent[path[-1]] is not None:
+                    path.append(parent[path[-1]])  # type: ignore[arg-type]
+                return path[::-1], k
+            if nxt in members and nxt not in parent:
+                parent[nxt] = node
+                queue.append(nxt)
+    raise AssertionError("a strongly connected component always has a cycle")
