@@ -116,6 +116,9 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from .repository import Repository
 
     repo = Repository.collect(*args.paths)
+    if not repo.sources:
+        print(f"htnexec: error: no .schema files in {' '.join(args.paths)}", file=sys.stderr)
+        return 1
     diags = repo.diagnostics
     errors = sum(1 for d in diags if d.severity == "error")
     warnings = len(diags) - errors
@@ -182,8 +185,13 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 def _write(text: str, out: str | None) -> None:
     if out:
-        with open(out, "w", encoding="utf-8") as f:
-            f.write(text if text.endswith("\n") else text + "\n")
+        from .errors import ConfigurationError
+
+        try:
+            with open(out, "w", encoding="utf-8") as f:
+                f.write(text if text.endswith("\n") else text + "\n")
+        except OSError as e:
+            raise ConfigurationError(f"{out}: cannot write ({e.strerror})") from None
     else:
         print(text.rstrip("\n"))
 

@@ -250,3 +250,21 @@ def test_show_on_files_with_errors_reports_them(capsys, tmp_path):
     code, _, err = run(capsys, "show", str(f), "--task", "store(b1)")
     assert code == 1
     assert err.startswith(f"{f}:1:22: error: subtask take/1 names no schema")
+
+
+def test_check_of_a_folder_without_schema_files_is_an_error(tmp_path, capsys):
+    from htnexec.cli import main
+
+    assert main(["check", str(tmp_path)]) == 1
+    assert "no .schema files" in capsys.readouterr().err
+
+
+def test_show_to_an_unwritable_path_is_a_clear_error(tmp_path, capsys):
+    from pathlib import Path
+
+    from htnexec.cli import main
+
+    store = str(Path(__file__).resolve().parents[2] / "tasks" / "store.schema")
+    code = main(["show", store, "--task", "store(b1)", "--out", str(tmp_path / "no" / "x.txt")])
+    err = capsys.readouterr().err
+    assert code == 1 and "cannot write" in err and "Traceback" not in err
