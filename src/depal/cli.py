@@ -17,7 +17,7 @@ from typing import Any
 
 from depal.errors import DataError
 from depal.logistics_cli import LOGISTICS_HANDLERS, add_logistics_commands
-from depal.run_cli import RUN_HANDLERS, add_run_command
+from depal.run_cli import RUN_HANDLERS, add_run_command, positive_int
 
 __all__ = ["main"]
 
@@ -50,16 +50,6 @@ def _weights(text: str) -> list[float]:
     return weights
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="depal", description="Depalletizing box selection and the paper's case studies."
@@ -84,7 +74,7 @@ def _parser() -> argparse.ArgumentParser:
     experiment = commands.add_parser("experiment", help="the paper's case studies")
     which = experiment.add_subparsers(dest="experiment", required=True, metavar="NAME")
     table1 = which.add_parser("table1", help="case study 1: Table I and Fig. 8")
-    table1.add_argument("--runs", type=_positive, default=50, help="pallets per weight")
+    table1.add_argument("--runs", type=positive_int, default=50, help="pallets per weight")
     table1.add_argument("--weights", type=_weights, default=[0.1, 0.3, 0.5, 0.7, 0.9])
     table1.add_argument("--seed", type=int, default=0)
     table1.add_argument("--json", metavar="OUT.json", help="write the JSON ('-' for stdout)")

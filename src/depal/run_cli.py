@@ -36,7 +36,8 @@ PAPER_CYCLE_S = 148.0
 """The paper's cell at 4 % of the maximum speed: 2'28'' per box on average (§6.5)."""
 
 
-def _count(text: str) -> int:
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number >= 1 (shared with the other depal commands)."""
     try:
         value = int(text)
     except ValueError:
@@ -78,7 +79,7 @@ def add_run_command(commands: Any) -> None:
     run.add_argument("--pallet", metavar="PALLET.json", help="the pallet to depalletize")
     run.add_argument("--seed", type=int, metavar="S",
                      help=f"seed of the built-in pallet and of the run (default {DEFAULT_SEED})")
-    run.add_argument("--boxes", type=_count, metavar="N",
+    run.add_argument("--boxes", type=positive_int, metavar="N",
                      help=f"cases on the built-in pallet (default {DEFAULT_BOXES})")
     run.add_argument("--speed", type=_fraction(True), metavar="FRACTION",
                      help="fraction of the KR60's joint speeds (default 1.0; the paper's "
