@@ -257,26 +257,23 @@ class Executive:
     def reevaluate(self) -> None:
         """Re-evaluate every condition of every live node (normally never needed).
 
-        One walk in tree order (parents before children), states computed inline;
-        only a node whose state changes goes through the full refresh.
+        One pass over each tree's cached tree order (parents before children) with
+        states computed inline. At the first state that changes, the rest of that
+        tree goes through the incremental path, which handles growth and pruning.
         """
         data = self.world.data
-        refresh = self._refresh
+        marked = self._marked
         for tree in list(self.trees.values()):
-            stack = [tree.root]
-            pop, extend = stack.pop, stack.extend
-            while stack:
-                n = pop()
-                pre = n.pre
-                if pre is None:
+            nodes = tree.preorder()
+            for k, n in enumerate(nodes):
+                pre_fn = n.pre_fn
+                if pre_fn is None:
                     pre_ok = True
-                elif pre.constant is not None:
-                    pre_ok = pre.constant
                 else:
                     p = n.parent
-                    pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
+                    pre_ok = pre_fn(data, p.ents, p.vals)  # type: ignore[union-attr]
                 n.pre_ok = pre_ok
-                post_ok = n.post_ok = n.plan.post.fn(data, n.ents, n.vals)
+                post_ok = n.post_ok = n.post_fn(data, n.ents, n.vals)
                 if post_ok:
                     new = ACCOMPLISHED
                 elif n.failed:
@@ -292,12 +289,9 @@ class Executive:
                     else:
                         new = DISABLED
                 if new is not n.state:
-                    refresh(n)
-                    if tree.status != "active":
-                        break
-                kids = n.children
-                if kids:
-                    extend(reversed(kids))
+                    for m in nodes[k:]:
+                        marked[m] = None
+                    break
         self._evaluate()
 
     def _evaluate(self) -> None:
@@ -328,7 +322,7 @@ class Executive:
                 else:
                     p = n.parent
                     n.pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
-                n.post_ok = n.plan.post.fn(data, n.ents, n.vals)
+                n.post_ok = n.post_fn(data, n.ents, n.vals)
             for n in batch:
                 if n.tree.status == "active":
                     self._refresh(n)

@@ -76,8 +76,10 @@ class Node:
         "order",
         "parent",
         "plan",
+        "post_fn",
         "post_ok",
         "pre",
+        "pre_fn",
         "pre_ok",
         "prim",
         "reason",
@@ -107,6 +109,9 @@ class Node:
         else:
             self.ents = tuple(v if isinstance(v, str) else entity_name(v) for v in vals)
         self.pre = pre
+        # The compiled closures themselves, one attribute away for the hot loops.
+        self.pre_fn = pre.fn if pre is not None else None
+        self.post_fn = plan.post.fn
         self.order: tuple[int, ...] = (*parent.order, index) if parent is not None else ()
         self.children: list[Node] | None = None
         self.loop: Node | None = None
@@ -232,7 +237,7 @@ class Tree:
 
     _serials = itertools.count(1)
 
-    __slots__ = ("id", "repo", "root", "size", "status", "task")
+    __slots__ = ("_order", "id", "repo", "root", "size", "status", "task")
 
     def __init__(self, repo: Repository, task: str, tree_id: int | None = None) -> None:
         schema, vals = repo.resolve(task)
@@ -243,6 +248,7 @@ class Tree:
         self.root = Node(self, None, 0, repo.plan(schema), vals, None)
         self.task = self.root.call
         self.size = 1
+        self._order: list[Node] | None = None
 
     def grow(self, node: Node) -> list[Node]:
         """Create a node's children (not theirs); returns them. Idempotent."""
@@ -268,6 +274,7 @@ class Tree:
                     child.lazy = True
             kids.append(child)
         node.children = kids
+        self._order = None
         self.size += len(kids)
         return kids
 
@@ -281,6 +288,7 @@ class Tree:
         if node.children:
             self.size -= sum(1 for _ in node.walk()) - 1
         node.children = None
+        self._order = None
 
     def grow_eager(self, node: Node | None = None) -> None:
         """Grow everything that is not recursive (done at allocation)."""
@@ -292,6 +300,13 @@ class Tree:
 
     def nodes(self) -> Iterator[Node]:
         return self.root.walk()
+
+    def preorder(self) -> list[Node]:
+        """Every grown node in tree order, as a list cached until the tree grows or shrinks."""
+        order = self._order
+        if order is None:
+            order = self._order = list(self.root.walk())
+        return order
 
     def find(self, call: str) -> Node:
         """The first node (tree order) whose grounded call is ``call``, e.g. ``take(b1)``."""

@@ -474,3 +474,20 @@ def test_cancelling_closes_coroutines_and_calls_the_cancel_hook():
     }
     assert ex.holders == {}
     ex.close()
+
+
+def test_full_reevaluation_agrees_with_the_incremental_path(repo):
+    prims, _ = make_cell(recognised={"b1"}, steps=3)
+    ex, rec = executive(repo, [prims])
+    trees = [ex.allocate(f"store(b{i})") for i in range(1, 4)]
+    for _ in range(6):
+        ex.tick()
+    before = {n.path: n.state for t in trees for n in t.nodes()}
+    ex.reevaluate()  # nothing was missed: nothing changes
+    assert {n.path: n.state for t in trees for n in t.nodes()} == before
+    # A write behind the world's back (no change tracking) is seen only by a full pass.
+    ex.world.data.setdefault("b3", {})["stored"] = True
+    ex.tick()
+    assert trees[2].root.state is not S.ACCOMPLISHED
+    ex.reevaluate()
+    assert trees[2].root.state is S.ACCOMPLISHED and trees[2].id not in ex.trees
