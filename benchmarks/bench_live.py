@@ -77,7 +77,7 @@ class Refill:
         self.on = False
 
     def sense(self, ex: Executive) -> None:
-        if len(ex.finished_trees) > 64:  # the executive keeps every finished tree: bound it
+        if len(ex.finished_trees) > 64:  # keep the view's "finished" panel small
             del ex.finished_trees[:-8]
         while self.on and len(ex.trees) < self.n:
             ex.allocate(f"store(b{self.next})")

@@ -93,6 +93,7 @@ class Executive:
         clock: Clock | None = None,
         seed: int | None = 0,
         retries: int = 2,
+        keep_finished: int | None = 1000,
     ) -> None:
         self.repo = repo
         self.world = world if world is not None else World()
@@ -109,7 +110,11 @@ class Executive:
         self.default_retries = retries
         self.ticks = 0
         self.trees: dict[int, Tree] = {}
+        # The most recent deallocated trees, for inspection; bounded so that a task
+        # allocating forever (Algorithm 1's loop) runs in bounded memory.
         self.finished_trees: list[Tree] = []
+        self.keep_finished = keep_finished
+        self._run_sink: list[Tree] | None = None
         self._ids = itertools.count(1)
         self._watch: dict[tuple[str, str], list[Node]] = {}
         self._marked: dict[Node, None] = {}
@@ -227,7 +232,13 @@ class Executive:
             self._unregister(n, f"deallocated: {reason}")
         if tree.status == "active":
             tree.status = reason
-        self.finished_trees.append(tree)
+        done = self.finished_trees
+        done.append(tree)
+        keep = self.keep_finished
+        if keep is not None and len(done) > keep:
+            del done[: len(done) - keep]
+        if self._run_sink is not None:
+            self._run_sink.append(tree)
         if self._subs:
             self._emit(EventKind.DEALLOCATED, tree.root, reason=reason)
 
@@ -689,30 +700,36 @@ class Executive:
         moment) are skipped by jumping the clock; on the wall clock they are slept.
         """
         start_ticks = self.ticks
-        done_before = len(self.finished_trees)
+        outer_sink = self._run_sink
+        finished: list[Tree] = []
+        self._run_sink = finished
         stalled = False
-        while self.trees and (max_ticks is None or self.ticks - start_ticks < max_ticks):
-            if until is not None and until():
-                break
-            self.tick()
-            if self.busy or not self.trees:
-                continue
-            wake = self._next_wake()
-            if wake is None:
-                if any(j.task is not None for j in self._jobs.values()):
-                    self._await_async()
+        try:
+            while self.trees and (max_ticks is None or self.ticks - start_ticks < max_ticks):
+                if until is not None and until():
+                    break
+                self.tick()
+                if self.busy or not self.trees:
                     continue
-                if self.sensors and not self.clock.simulated:
-                    self.clock.advance(0.01)  # a sensor may bring news: poll, don't spin
-                    continue
-                # In simulation nothing can change without time passing, and nobody
-                # asked for time to pass (a sensor that wants to be polled returns a wake).
-                stalled = True
-                break
-            now = self.clock.now()
-            if wake > now:
-                self.clock.advance(wake - now)
-        finished = self.finished_trees[done_before:]
+                wake = self._next_wake()
+                if wake is None:
+                    if any(j.task is not None for j in self._jobs.values()):
+                        self._await_async()
+                        continue
+                    if self.sensors and not self.clock.simulated:
+                        self.clock.advance(0.01)  # a sensor may bring news: poll, don't spin
+                        continue
+                    # In simulation nothing can change without time passing, and nobody
+                    # asked for time to pass (a sensor that wants to be polled returns a wake).
+                    stalled = True
+                    break
+                now = self.clock.now()
+                if wake > now:
+                    self.clock.advance(wake - now)
+        finally:
+            self._run_sink = outer_sink
+        if outer_sink is not None:
+            outer_sink.extend(finished)
         return RunResult(
             ticks=self.ticks - start_ticks,
             time=self.clock.now(),

@@ -491,3 +491,15 @@ def test_full_reevaluation_agrees_with_the_incremental_path(repo):
     assert trees[2].root.state is not S.ACCOMPLISHED
     ex.reevaluate()
     assert trees[2].root.state is S.ACCOMPLISHED and trees[2].id not in ex.trees
+
+
+def test_finished_trees_are_bounded_but_every_run_reports_all_of_its_own():
+    repo = Repository.from_text("schema(ping(X), <>, X.done).")
+    ex = Executive(repo, backends=[{"ping": lambda ctx: ctx.world.set(ctx.args[0], "done", True)}],
+                   clock=SimClock(), keep_finished=50)
+    for i in range(200):
+        ex.allocate(f"ping(p{i})")
+    result = ex.run(max_ticks=100)
+    assert len(result.accomplished) == 200 and result.ok
+    assert len(ex.finished_trees) == 50
+    assert ex.finished_trees[-1].task == "ping(p199)"
