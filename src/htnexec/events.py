@@ -32,6 +32,8 @@ class EventKind(enum.Enum):
     """A concrete node gave up (retries exhausted); ``reason`` says why."""
     LOOP = "loop"
     """A loop back-edge turned enabled and re-armed its ancestor."""
+    PRUNED = "pruned"
+    """A lazily grown (recursive) subtree was forgotten; it grows again when enabled."""
     ACCOMPLISHED = "accomplished"
     """A tree's root postcondition holds."""
     DEALLOCATED = "deallocated"

@@ -207,6 +207,7 @@ class Executive:
         self._marked[n] = None
 
     def _unregister(self, n: Node, reason: str) -> None:
+        n.alive = False
         if n.job is not None:
             self._cancel(n, reason)
         for key in n.reads():
@@ -335,7 +336,7 @@ class Executive:
                     n.pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
                 n.post_ok = n.post_fn(data, n.ents, n.vals)
             for n in batch:
-                if n.tree.status == "active":
+                if n.alive and n.tree.status == "active":
                     self._refresh(n)
         if self._ended:
             ended, self._ended = self._ended, {}
@@ -414,9 +415,12 @@ class Executive:
                     self._register(c)
         elif n.lazy and n.children:
             # A recursive subtree that is not wanted now is forgotten: memory stays bounded.
-            for c in list(n.walk())[1:]:
+            gone = list(n.walk())[1:]
+            for c in gone:
                 self._unregister(c, "pruned")
             tree.prune(n)
+            if self._subs:
+                self._emit(EventKind.PRUNED, n, data={"nodes": len(gone)})
 
     def _rearm(self, target: Node, via: Node) -> None:
         for m in target.walk():

@@ -418,6 +418,11 @@ class ReplayState:
             n.failed = True
         elif k is EventKind.RETRY:
             n.reason = ev.reason
+        elif k is EventKind.PRUNED:
+            prefix = n.path + "/"
+            for path in [p for p in tree.nodes if p.startswith(prefix)]:
+                del tree.nodes[path]
+            n.children.clear()
 
     # ------------------------------------------------------------ for the live view
 

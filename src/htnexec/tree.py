@@ -65,6 +65,7 @@ class Node:
 
     __slots__ = (
         "_path",
+        "alive",
         "attempts",
         "children",
         "ents",
@@ -117,6 +118,7 @@ class Node:
         self.loop: Node | None = None
         self.lazy = False
         self._path: str | None = None
+        self.alive = True  # false once the executive forgot it (pruned or deallocated)
         self.state = DISABLED
         self.pre_ok = True
         self.post_ok = False

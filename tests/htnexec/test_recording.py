@@ -196,3 +196,30 @@ def test_split_path_keeps_quoted_slashes():
     assert split_path('store("a/b")/take("a/b")') == ['store("a/b")', 'take("a/b")']
     assert split_path("tidy") == ["tidy"]
     assert split_path("store(b1)/take(b1)/kr60_grasp(b1)")[-1] == "kr60_grasp(b1)"
+
+
+def test_replay_forgets_a_pruned_recursive_subtree():
+    from htnexec import EventRecorder, Executive, Repository, SimClock
+    from htnexec.events import EventKind
+    from htnexec.recording import ReplayState
+
+    # swap(a, b) grows swap(b, a) lazily while a.go holds; it is pruned when a.go ends.
+    repo = Repository.from_text("""
+        schema(swap(A, B), <(swap(B, A), A.go), (hit(A), true)>, A.done).
+        schema(hit(A), <>, A.hit).
+    """)
+    ex = Executive(repo, backends=[{"hit": lambda ctx: None}], clock=SimClock())
+    rec = EventRecorder()
+    ex.subscribe(rec)
+    ex.world.set("a", "go", True)
+    ex.allocate("swap(a, b)")
+    ex.tick()
+    ex.world.set("a", "go", False)
+    ex.tick()
+    (pruned,) = rec.of(EventKind.PRUNED)
+    assert pruned.path == "swap(a, b)/swap(b, a)" and pruned.data["nodes"] == 2
+    state = ReplayState()
+    for ev in rec.events:
+        state.apply(ev)
+    (tree,) = state.trees.values()
+    assert not [p for p in tree.nodes if p.startswith("swap(a, b)/swap(b, a)/")]
