@@ -33,7 +33,14 @@ from .language import (
     ground,
 )
 
-__all__ = ["MISSING", "CompiledCondition", "compile_condition", "entity_name", "evaluate"]
+__all__ = [
+    "MISSING",
+    "CompiledCondition",
+    "binding",
+    "compile_condition",
+    "entity_name",
+    "evaluate",
+]
 
 WorldData = Mapping[str, Mapping[str, Any]]
 Args = tuple[Any, ...]
@@ -100,18 +107,21 @@ class CompiledCondition:
         return [(ents[e] if isinstance(e, int) else e, a) for e, a in self._reads]
 
     def text(self, params: tuple[str, ...], vals: Args) -> str:
-        env = {
-            p: Const(v, isinstance(v, str) and not _bare(v))
-            for p, v in zip(params, vals, strict=False)
-        }
-        return format_condition(ground(self.source, env))
+        return format_condition(ground(self.source, binding(params, vals)))
 
     def __call__(self, data: WorldData, ents: Args, vals: Args) -> bool:
         return bool(self.fn(data, ents, vals))
 
 
-def _bare(v: str) -> bool:
-    return format_value(v) == v
+def binding(params: tuple[str, ...], vals: Args) -> dict[str, Const]:
+    """Parameter → constant, for grounding a schema's condition with a node's arguments.
+
+    A string the language cannot write bare (``"x y"``) is marked quoted.
+    """
+    return {
+        p: Const(v, isinstance(v, str) and format_value(v) != v)
+        for p, v in zip(params, vals, strict=False)
+    }
 
 
 def _collect_reads(c: Any, index: dict[str, int], out: list[tuple[int | str, str]]) -> None:

@@ -36,6 +36,7 @@ __all__ = [
     "format_term",
     "format_value",
     "ground",
+    "precedence",
     "variables",
 ]
 
@@ -253,8 +254,8 @@ def _format_operand(o: Operand) -> str:
     return _format_ref(o) if isinstance(o, Ref) else format_term(o)
 
 
-# Binding strength: or < and < not < atoms.
-def _prec(c: Condition) -> int:
+def precedence(c: Condition) -> int:
+    """Binding strength: or (1) < and (2) < not (3) < atoms (4)."""
     if isinstance(c, Or):
         return 1
     if isinstance(c, And):
@@ -274,18 +275,18 @@ def format_condition(c: Condition) -> str:
         return f"{_format_operand(c.left)} {c.op} {_format_operand(c.right)}"
     if isinstance(c, Not):
         inner = format_condition(c.operand)
-        return f"not {inner}" if _prec(c.operand) >= 3 else f"not ({inner})"
+        return f"not {inner}" if precedence(c.operand) >= 3 else f"not ({inner})"
     if isinstance(c, And | Or):
         if not c.items:  # only built by hand: the empty and/or are true/false
             return "true" if isinstance(c, And) else "false"
         word = " and " if isinstance(c, And) else " or "
-        mine = _prec(c)
+        mine = precedence(c)
         parts = []
         for item in c.items:
             text = format_condition(item)
             # ``and`` inside ``and`` needs no brackets (the parser flattens it anyway);
             # only a looser operator does: ``(a or b) and c``.
-            parts.append(f"({text})" if _prec(item) < mine else text)
+            parts.append(f"({text})" if precedence(item) < mine else text)
         return word.join(parts)
     raise TypeError(f"not a condition: {c!r}")
 

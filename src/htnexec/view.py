@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 from rich.cells import cell_len, set_cell_size
 from rich.segment import ControlType
 
-from .conditions import CompiledCondition
+from .conditions import CompiledCondition, binding
 from .display import STATE_STYLE
 from .events import Event, EventKind
 from .language import (
@@ -41,8 +41,8 @@ from .language import (
     Or,
     Ref,
     format_condition,
-    format_value,
     ground,
+    precedence,
 )
 from .live import LinePrinter
 from .recording import split_path
@@ -135,10 +135,6 @@ class ExecutiveSource:
 Seg = tuple[str, "Callable[[Mapping[str, Any]], bool] | None"]
 
 
-def _prec(c: Condition) -> int:
-    return 1 if isinstance(c, Or) else 2 if isinstance(c, And) else 3 if isinstance(c, Not) else 4
-
-
 Fn3 = Callable[[Mapping[str, Any], tuple[Any, ...], tuple[Any, ...]], bool]
 Part = tuple["Condition | str", "Fn3 | None"]
 _TEMPLATES: dict[tuple[int, tuple[str, ...]], tuple[Condition, list[Part]]] = {}
@@ -173,11 +169,11 @@ def _template(c: Condition, params: tuple[str, ...]) -> list[Part]:
                 out.append((")", fn))
         elif isinstance(x, And | Or):
             word = " and " if isinstance(x, And) else " or "
-            mine = _prec(x)
+            mine = precedence(x)
             for i, item in enumerate(x.items):
                 if i:
                     out.append((word, None))
-                paren = _prec(item) <= mine
+                paren = precedence(item) <= mine
                 if paren:
                     out.append(("(", None))
                 walk(item)
@@ -209,27 +205,6 @@ def _bind(parts: list[Part], env: dict[str, Const], ents: tuple[Any, ...],
 def segments(c: Condition) -> list[Seg]:
     """A grounded condition cut into literals, each with its own evaluator."""
     return _bind(_template(c, ()), {}, (), ())
-
-
-def _refs(c: Condition, out: list[tuple[str, str]]) -> None:
-    if isinstance(c, Ref):
-        b = c.base
-        if isinstance(b, Const):
-            out.append((b.value if isinstance(b.value, str) else format_value(b.value), c.path[0]))
-    elif isinstance(c, Compare):
-        for side in (c.left, c.right):
-            if isinstance(side, Ref):
-                _refs(side, out)
-    elif isinstance(c, Not):
-        _refs(c.operand, out)
-    elif isinstance(c, And | Or):
-        for i in c.items:
-            _refs(i, out)
-
-
-def _env(params: tuple[str, ...], vals: tuple[Any, ...]) -> dict[str, Const]:
-    return {p: Const(v, isinstance(v, str) and format_value(v) != v)
-            for p, v in zip(params, vals, strict=True)}
 
 
 class NodeInfo:
@@ -304,10 +279,10 @@ def _conditions(n: Any) -> tuple[list[Seg] | None, str, list[Seg] | None, str,
         pre: list[Seg] | None = None
         if n.pre is not None and parent is not None and n.pre.constant is not True:
             pparams = parent.plan.schema.params
-            pre = _bind(_template(n.pre.source, pparams), _env(pparams, parent.vals),
+            pre = _bind(_template(n.pre.source, pparams), binding(pparams, parent.vals),
                         parent.ents, parent.vals)
         params = plan.schema.params
-        post = _bind(_template(plan.post.source, params), _env(params, n.vals), n.ents, n.vals)
+        post = _bind(_template(plan.post.source, params), binding(params, n.vals), n.ents, n.vals)
         pre_text = "".join(t for t, _ in pre) if pre is not None else "true"
         return (pre, pre_text, post, "".join(t for t, _ in post),
                 list(dict.fromkeys(n.reads())))
@@ -319,8 +294,8 @@ def _conditions(n: Any) -> tuple[list[Seg] | None, str, list[Seg] | None, str,
         pre_c = None
     reads: list[tuple[str, str]] = []
     for c in (pre_c, post_c):
-        if c is not None:
-            _refs(c, reads)
+        if c is not None:  # grounded: every key names its entity, no parameter positions
+            reads.extend(CompiledCondition(c, ()).reads(()))
     return (segments(pre_c) if pre_c is not None else None,
             format_condition(pre_c) if pre_c is not None else "true",
             segments(post_c) if post_c is not None else None,
