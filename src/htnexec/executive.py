@@ -126,6 +126,7 @@ class Executive:
         self._released: dict[str, None] = {}
         self._doomed: dict[Tree, str] = {}
         self._suspect: dict[Tree, None] = {}
+        self._has_failures: dict[Tree, None] = {}  # trees with a failed node, until they leave
         self._sensor_wake: float | None = None
         self._subs: list[Subscriber] = []
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -229,6 +230,7 @@ class Executive:
         """Take a tree out of the executive, stopping whatever it runs."""
         if self.trees.pop(tree.id, None) is None:
             return
+        self._has_failures.pop(tree, None)
         for n in list(tree.nodes()):
             self._unregister(n, f"deallocated: {reason}")
         if tree.status == "active":
@@ -461,6 +463,7 @@ class Executive:
             if self._subs:
                 self._emit(EventKind.FAILED, n, primitive=spec.name, reason=n.reason)
             self._suspect[n.tree] = None
+            self._has_failures[n.tree] = None
         elif self._subs:
             self._emit(EventKind.RETRY, n, primitive=spec.name,
                        reason=n.reason or f"{n.post_text} still false",
@@ -644,7 +647,7 @@ class Executive:
                        data={"outcome": outcome})
         self._ended[n] = outcome
         self._marked[n] = None
-        if n.tree in self._suspect or any(m.failed for m in n.tree.root.walk() if m.concrete):
+        if n.tree in self._has_failures:  # may it be stuck now? checked at the end of the tick
             self._suspect[n.tree] = None
 
     def _cancel(self, n: Node, reason: str) -> None:
