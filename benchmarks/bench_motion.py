@@ -25,9 +25,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 from depal.cell import Cell, CellRobot  # noqa: E402
-from depal.kinematics import KR60, grasp_poses  # noqa: E402
-from depal.models import GraspMode, load_pallet  # noqa: E402
-from depal.planning import MotionPlan  # noqa: E402
+from depal.cell.grasps import grasp_poses  # noqa: E402
+from depal.cell.kinematics import KR60  # noqa: E402
+from depal.cell.planning import MotionPlan  # noqa: E402
+from depal.selection.cases import GraspMode  # noqa: E402
+from depal.selection.pallet import load_pallet  # noqa: E402
 
 PALLET = ROOT / "examples" / "pallets" / "fig5.json"
 
@@ -122,9 +124,9 @@ def bench_planning(seeds: int) -> dict[str, object]:
 def bench_stack(seeds: int) -> dict[str, object]:
     """A pick motion that needs a search: from over one side of a 0.9 m wall of cases to the other."""
     from depal.cell import planning_scene
-    from depal.kinematics import Pose, frame_with_z
-    from depal.models import Box
-    from depal.planning import JointPlanner
+    from depal.cell.frames import Pose, frame_with_z
+    from depal.cell.planning import JointPlanner
+    from depal.selection.cases import Box
 
     robot = KR60()
     scene = planning_scene(robot=robot)

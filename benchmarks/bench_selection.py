@@ -17,10 +17,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from depal.generator import PalletSpec, generate_pallet
-from depal.graph import build_graph, build_graph_naive
-from depal.models import Box
 from depal.selection import select
+from depal.selection.cases import Box
+from depal.selection.generator import PalletSpec, generate_pallet
+from depal.selection.graph import build_graph, build_graph_naive
 
 BOXES_PER_METRE = 28.0  # of pallet width, with the default case sizes
 

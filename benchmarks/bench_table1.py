@@ -20,7 +20,7 @@ def main() -> None:
     args = parser.parse_args()
     engine = DirectEngine
     if args.engine == "executive":
-        from depal.executive_engine import ExecutiveEngine
+        from depal.experiments.executive_engine import ExecutiveEngine
 
         engine = ExecutiveEngine  # type: ignore[assignment]
     start = time.perf_counter()

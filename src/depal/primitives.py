@@ -17,12 +17,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from depal.errors import DepalError
-from depal.logistics import LogisticsError
+from depal.logistics.database import LogisticsError
 from htnexec import Context, primitive
 
 if TYPE_CHECKING:
-    from depal.cell import CellRobot, MotionReport, Steps
-    from depal.logistics import LogisticsDB
+    from depal.cell.motion import MotionReport, Steps
+    from depal.cell.robot import CellRobot
+    from depal.logistics.database import LogisticsDB
 
 __all__ = ["BoxRecord", "KR60Backend", "MotionError", "ReaderError"]
 

@@ -3,7 +3,9 @@
 A backend is anything that lists primitives by name — a dict of callables, a
 module or object with decorated functions or a ``primitives`` attribute, or a
 list of callables — and may also be a *sensor* (a ``sense(executive)`` callable
-that writes the world on its own schedule) or give the clock.
+that writes the world on its own schedule) or give the clock. This module sits
+below the executive: what a primitive reaches of the executive is the
+:class:`Host` protocol, so it never imports :mod:`htnexec.executive`.
 """
 
 from __future__ import annotations
@@ -14,18 +16,20 @@ import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from .errors import BackendError
 
 if TYPE_CHECKING:
     import random
 
-    from .executive import Executive
-    from .tree import Node
+    from .clock import Clock
+    from .tree import Node, Tree
     from .world import World
 
-__all__ = ["Backend", "Context", "PrimitiveSpec", "load_backend", "primitive", "resolve_backends"]
+__all__ = [
+    "Backend", "Context", "Host", "PrimitiveSpec", "load_backend", "primitive", "resolve_backends",
+]
 
 ENTRY_POINT_GROUP = "htnexec.backends"
 
@@ -82,12 +86,27 @@ def primitive(
     return mark(fn) if fn is not None else mark
 
 
+class Host(Protocol):
+    """What primitives and sensors use of the :class:`~htnexec.executive.Executive`.
+
+    A protocol, so that backends need not import the executive that imports them.
+    """
+
+    world: World
+    clock: Clock
+    random: random.Random
+
+    def allocate(self, task: str) -> Tree:
+        """Allocate ``task`` as a new live tree (a primitive may start more work)."""
+        ...
+
+
 class Context:
     """What a primitive sees: its grounded arguments, the world, the executive."""
 
     __slots__ = ("_cancelled", "args", "attempt", "executive", "node", "spec", "world")
 
-    def __init__(self, executive: Executive, node: Node, spec: PrimitiveSpec, attempt: int):
+    def __init__(self, executive: Host, node: Node, spec: PrimitiveSpec, attempt: int):
         self.executive = executive
         self.world: World = executive.world
         self.node = node
@@ -128,7 +147,7 @@ class Backend:
         self.label = label
         self.source = source
         self.primitives: dict[str, PrimitiveSpec] = {}
-        self.sensor: Callable[[Executive], Any] | None = None
+        self.sensor: Callable[[Host], Any] | None = None  # called with the executive
         self.clock: Any = None
         self.provide: Callable[[str], Any] | None = None
         self._gather(source)

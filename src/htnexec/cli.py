@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import shutil
 import subprocess
@@ -18,6 +17,7 @@ from collections.abc import Sequence
 from typing import Any, TextIO
 
 from .errors import HtnError, SchemaError
+from .output import console, write_json, write_text
 
 __all__ = ["main"]
 
@@ -123,14 +123,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
     errors = sum(1 for d in diags if d.severity == "error")
     warnings = len(diags) - errors
     if args.json:
-        print(json.dumps({
+        write_json({
             "files": len(repo.sources), "schemata": len(repo.schemata),
             "errors": errors, "warnings": warnings,
             "diagnostics": [
                 {"severity": d.severity, "file": d.file, "line": d.line, "column": d.column,
                  "message": d.message, "hint": d.hint} for d in diags
             ],
-        }, indent=2))
+        }, "-")
     else:
         for d in diags:
             print(d.format(caret=True), file=sys.stderr)
@@ -174,26 +174,11 @@ def _cmd_show(args: argparse.Namespace) -> int:
     else:
         color = args.out is None and sys.stdout.isatty() and "NO_COLOR" not in os.environ
         if color:
-            from rich.console import Console
-
-            Console().print(display.to_rich(tree))
+            console().print(display.to_rich(tree))
             return 0
         text = display.to_text(tree)
-    _write(text, args.out)
+    write_text(text, args.out)
     return 0
-
-
-def _write(text: str, out: str | None) -> None:
-    if out:
-        from .errors import ConfigurationError
-
-        try:
-            with open(out, "w", encoding="utf-8") as f:
-                f.write(text if text.endswith("\n") else text + "\n")
-        except OSError as e:
-            raise ConfigurationError(f"{out}: cannot write ({e.strerror})") from None
-    else:
-        print(text.rstrip("\n"))
 
 
 def _render_graphviz(dot: str, fmt: str, out: str | None) -> int:
@@ -254,7 +239,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             with LiveView(ex, watch=watch, **_view_kwargs(args)):
                 result = ex.run(max_ticks=args.max_ticks)
         else:
-            from .live import LinePrinter
+            from .lines import LinePrinter
 
             ex.subscribe(LinePrinter(sys.stdout))
             result = ex.run(max_ticks=args.max_ticks)

@@ -1,4 +1,4 @@
-"""Pictures of a tree: indented text, the §5 JSON, Graphviz dot and Mermaid.
+"""Pictures of a tree: indented text, the JSON tree (docs/live.md), Graphviz dot and Mermaid.
 
 Colours and shapes follow the paper's Fig. 3: green enabled, blue accomplished,
 red disabled; abstract nodes dashed (hollow marker), concrete nodes solid.

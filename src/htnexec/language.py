@@ -266,7 +266,7 @@ def precedence(c: Condition) -> int:
 
 
 def format_condition(c: Condition) -> str:
-    """The canonical ASCII text of a condition (DESIGN.md §2)."""
+    """The canonical ASCII text of a condition (docs/language.md, "Canonical form")."""
     if isinstance(c, BoolLit):
         return "true" if c.value else "false"
     if isinstance(c, Ref):

@@ -19,7 +19,9 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from .errors import ConfigurationError
 from .events import Event, EventKind
-from .tree import NodeState
+from .lines import LinePrinter
+from .tree import NodeState, split_path
+from .viewsource import TreeRef
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -196,37 +198,6 @@ def load_log(path: str) -> tuple[dict[str, Any] | None, list[Event]]:
 def read_log(path: str) -> list[Event]:
     """The events of a log, in order (its header left out)."""
     return load_log(path)[1]
-
-
-def split_path(path: str) -> list[str]:
-    """Split ``store(b1)/take(b1)`` at the slashes between calls, not inside quotes.
-
-    >>> split_path('store("a/b")/take("a/b")')
-    ['store("a/b")', 'take("a/b")']
-    """
-    parts: list[str] = []
-    depth = 0
-    quoted = escaped = False
-    start = 0
-    for i, ch in enumerate(path):
-        if quoted:
-            if escaped:
-                escaped = False
-            elif ch == "\\":
-                escaped = True
-            elif ch == '"':
-                quoted = False
-        elif ch == '"':
-            quoted = True
-        elif ch == "(":
-            depth += 1
-        elif ch == ")":
-            depth -= 1
-        elif ch == "/" and depth == 0:
-            parts.append(path[start:i])
-            start = i + 1
-    parts.append(path[start:])
-    return parts
 
 
 # ---------------------------------------------------------------- replaying
@@ -432,9 +403,7 @@ class ReplayState:
     def ticks(self) -> int:
         return self.tick
 
-    def view_trees(self, keep_finished: int) -> list[Any]:
-        from .view import TreeRef
-
+    def view_trees(self, keep_finished: int) -> list[TreeRef]:
         live = [TreeRef(t.id, t.task, t.status, t.root, False, len(t.nodes))
                 for t in list(self.trees.values()) if not t.finished and t.root is not None]
         done = self.finished[-keep_finished:] if keep_finished > 0 else []
@@ -499,8 +468,6 @@ def replay(
     terminal, 0 off one); ``at`` shows the trees as they were at that time.
     """
     from rich.console import Console
-
-    from .live import LinePrinter
 
     header, events = load_log(path)
     state = ReplayState(header)

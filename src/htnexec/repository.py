@@ -143,7 +143,7 @@ class Repository:
         return Diagnostic(sev, msg, span.file, span.line, span.column, line, hint)
 
     def check(self) -> list[Diagnostic]:
-        """Every static error and warning of DESIGN.md §2, in file order."""
+        """Every static error and warning of the language (docs/language.md), in file order."""
         out: list[Diagnostic] = []
         for first, again in self._duplicates:
             where = f"{first.span.file}:{first.span.line}:{first.span.column}"

@@ -8,7 +8,7 @@ thousands can be live at once. Two rules keep recursive tasks finite:
   lazily, only once it is enabled;
 - a subtask whose *grounded call* equals an ancestor's is a loop back to that
   ancestor, never expanded: when it turns enabled it re-arms the ancestor
-  (DESIGN.md §3, "a loop written as a task that re-enables itself").
+  ("a loop written as a task that re-enables itself", docs/executive.md).
 
 Since arguments are constants with no arithmetic, there are finitely many
 groundings, so every tree is finite.
@@ -27,7 +27,7 @@ from .language import Call, Const, Schema, format_call
 if TYPE_CHECKING:
     from .repository import Repository, SchemaPlan
 
-__all__ = ["Node", "NodeState", "Tree"]
+__all__ = ["Node", "NodeState", "Tree", "split_path"]
 
 
 class NodeState(enum.Enum):
@@ -162,6 +162,7 @@ class Node:
         """``store(b1)/take(b1)/kr60_pick(b1)``: how events and logs name a node.
 
         Cached: every event names its node, and the name never changes.
+        :func:`split_path` takes it apart again.
         """
         path = self._path
         if path is None:
@@ -223,7 +224,7 @@ class Node:
         return keys
 
     def static_state(self) -> NodeState:
-        """The §3 rule, from pre_ok/post_ok and the parent's state."""
+        """The state rule of docs/executive.md, from pre_ok/post_ok and the parent's state."""
         if self.post_ok:
             return ACCOMPLISHED
         if self.failed:
@@ -335,3 +336,34 @@ class Tree:
                 self.grow(n)
             if n.children:
                 stack.extend(reversed(n.children))
+
+
+def split_path(path: str) -> list[str]:
+    """Split ``store(b1)/take(b1)`` at the slashes between calls, not inside quotes.
+
+    >>> split_path('store("a/b")/take("a/b")')
+    ['store("a/b")', 'take("a/b")']
+    """
+    parts: list[str] = []
+    depth = 0
+    quoted = escaped = False
+    start = 0
+    for i, ch in enumerate(path):
+        if quoted:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                quoted = False
+        elif ch == '"':
+            quoted = True
+        elif ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        elif ch == "/" and depth == 0:
+            parts.append(path[start:i])
+            start = i + 1
+    parts.append(path[start:])
+    return parts

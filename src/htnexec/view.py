@@ -7,9 +7,11 @@ drawing. It learns what happened either from the executive's events (one
 ``deque.append`` per event on the executive's side) or by comparing each frame
 with the last (nothing at all on the executive's side); folding, formatting and
 evaluating condition parts happen in the drawing thread, which throttles itself
-to a CPU budget. Frames are built as plain (text, style) pieces and written
-without rich's layout machinery, because at 10+ fps that is most of the cost.
-Imports rich and htnexec's own modules; never depal.
+to a CPU budget. Its parts: :mod:`~htnexec.viewsource` (what it reads),
+:mod:`~htnexec.folding` (what fits the height), :mod:`~htnexec.nodeinfo`
+(conditions cut into literals) and :mod:`~htnexec.frames` (lines written without
+rich's layout machinery, which at 10+ fps would be most of the cost). Imports rich
+and htnexec's own modules; never depal.
 """
 
 from __future__ import annotations
@@ -21,578 +23,32 @@ import logging
 import re
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
 
-from rich.cells import cell_len, set_cell_size
-from rich.segment import ControlType
-
-from .conditions import CompiledCondition, binding
 from .display import STATE_STYLE
 from .events import Event, EventKind
-from .language import (
-    And,
-    BoolLit,
-    Compare,
-    Condition,
-    Const,
-    Not,
-    Or,
-    Ref,
-    format_condition,
-    ground,
-    precedence,
-)
-from .live import LinePrinter
-from .recording import split_path
-from .tree import NodeState
+from .folding import ACTIVE, Row, Walk, fold_rows
+from .frames import Frame, Line, box, clean
+from .lines import LinePrinter
+from .nodeinfo import NodeInfo, condition_line, node_info
+from .tree import NodeState, split_path
+from .viewsource import ExecutiveSource, TreeRef, ViewSource
 
 if TYPE_CHECKING:
-    from rich.console import Console, ConsoleOptions
-    from rich.segment import Segment
-    from rich.style import Style
+    from rich.console import Console
 
     from .executive import Executive
 
 __all__ = [
-    "ExecutiveSource", "Frame", "Line", "LiveView", "TreeRef", "ViewSource", "condition_line",
+    "SPINNER", "ExecutiveSource", "Frame", "Line", "LiveView", "TreeRef", "ViewSource",
+    "condition_line",
 ]
 
 log = logging.getLogger(__name__)
 
 SPINNER = "⠋⠙⠹⠸⠼⠴⠦⠧⠇⠏"
-_ACTIVE = frozenset({NodeState.RUNNING, NodeState.WAITING, NodeState.FAILED})
-_NEVER = 99  # a fold level past every real one: "always shown"
 _UNSEEN: Any = object()
-
-
-class TreeRef(NamedTuple):
-    """One tree as the view sees it: live or finished, with its root node."""
-
-    id: int
-    task: str
-    status: str
-    root: Any
-    finished: bool
-    size: int = 0
-
-
-class ViewSource(Protocol):
-    """What the view reads: an executive (through :class:`ExecutiveSource`) or a replay."""
-
-    label: str
-    simulated: bool | None
-
-    def now(self) -> float: ...
-    def ticks(self) -> int: ...
-    def view_trees(self, keep_finished: int) -> list[TreeRef]: ...
-    def holders(self) -> dict[str, str]: ...
-    def world_data(self) -> Mapping[str, Mapping[str, Any]]: ...
-
-
-class ExecutiveSource:
-    """Reads an executive from the drawing thread without locks.
-
-    Every read is a single C-level copy (``list(dict.values())``, a slice) or is
-    retried, so a tick changing the trees meanwhile costs at worst a stale frame.
-    """
-
-    label = "live"
-
-    def __init__(self, executive: Executive) -> None:
-        self.ex = executive
-        self.simulated = bool(getattr(executive.clock, "simulated", False))
-
-    def now(self) -> float:
-        return float(self.ex.clock.now())
-
-    def ticks(self) -> int:
-        return int(self.ex.ticks)
-
-    def view_trees(self, keep_finished: int) -> list[TreeRef]:
-        live = [TreeRef(t.id, t.task, t.status, t.root, False, t.size)
-                for t in list(self.ex.trees.values())]
-        done = self.ex.finished_trees[-keep_finished:] if keep_finished > 0 else []
-        ids = {r.id for r in live}
-        return live + [TreeRef(t.id, t.task, t.status, t.root, True, t.size) for t in done
-                       if t.id not in ids]
-
-    def holders(self) -> dict[str, str]:
-        for _ in range(5):
-            try:
-                return self.ex.holders
-            except RuntimeError:  # "dictionary changed size during iteration": a tick ran
-                continue
-        return {}
-
-    def world_data(self) -> Mapping[str, Mapping[str, Any]]:
-        return self.ex.world.data
-
-
-# ---------------------------------------------------------------- conditions
-
-Seg = tuple[str, "Callable[[Mapping[str, Any]], bool] | None"]
-
-
-Fn3 = Callable[[Mapping[str, Any], tuple[Any, ...], tuple[Any, ...]], bool]
-Part = tuple["Condition | str", "Fn3 | None"]
-_TEMPLATES: dict[tuple[int, tuple[str, ...]], tuple[Condition, list[Part]]] = {}
-
-
-def _template(c: Condition, params: tuple[str, ...]) -> list[Part]:
-    """A schema-level condition cut into literals, each compiled once per schema.
-
-    Literals (a reference, a comparison, their negation) are what a reader checks
-    against the world, so each is coloured by its own truth; ``and``/``or`` stay dim.
-    Compiling is the costly part, so it is shared by every node of the schema.
-    """
-    key = (id(c), params)
-    hit = _TEMPLATES.get(key)
-    if hit is not None and hit[0] is c:
-        return hit[1]
-    out: list[Part] = []
-
-    def compiled(x: Condition) -> Fn3:
-        return CompiledCondition(x, params).fn
-
-    def walk(x: Condition) -> None:
-        if isinstance(x, BoolLit | Ref | Compare):
-            out.append((x, compiled(x)))
-        elif isinstance(x, Not):
-            if isinstance(x.operand, BoolLit | Ref | Compare):
-                out.append((x, compiled(x)))
-            else:
-                fn = compiled(x)
-                out.append(("not (", fn))
-                walk(x.operand)
-                out.append((")", fn))
-        elif isinstance(x, And | Or):
-            word = " and " if isinstance(x, And) else " or "
-            mine = precedence(x)
-            for i, item in enumerate(x.items):
-                if i:
-                    out.append((word, None))
-                paren = precedence(item) <= mine
-                if paren:
-                    out.append(("(", None))
-                walk(item)
-                if paren:
-                    out.append((")", None))
-        else:  # pragma: no cover - the language has no other condition
-            out.append((str(x), None))
-
-    walk(c)
-    if len(_TEMPLATES) > 4096:
-        _TEMPLATES.clear()
-    _TEMPLATES[key] = (c, out)
-    return out
-
-
-def _bind(parts: list[Part], env: dict[str, Const], ents: tuple[Any, ...],
-          vals: tuple[Any, ...]) -> list[Seg]:
-    """The template for one node: grounded text, evaluators bound to its arguments."""
-    out: list[Seg] = []
-    for x, fn in parts:
-        text = x if isinstance(x, str) else format_condition(ground(x, env) if env else x)
-        if fn is None:
-            out.append((text, None))
-        else:
-            out.append((text, lambda d, fn=fn: bool(fn(d, ents, vals))))
-    return out
-
-
-def segments(c: Condition) -> list[Seg]:
-    """A grounded condition cut into literals, each with its own evaluator."""
-    return _bind(_template(c, ()), {}, (), ())
-
-
-class NodeInfo:
-    """What the view needs about a node that never changes, computed once and cached.
-
-    Names come first and cheaply; the conditions (grounded, cut into literals, each
-    compiled) only when the node is first drawn with them: most nodes of a big run
-    are never on screen.
-    """
-
-    __slots__ = ("_conds", "_node", "call", "concrete", "loop", "path")
-
-    def __init__(self, n: Any) -> None:
-        self._node: Any = n
-        self._conds: tuple[list[Seg] | None, str, list[Seg] | None, str,
-                           list[tuple[str, str]]] | None = None
-        if getattr(n, "plan", None) is not None:  # a live node
-            self.concrete = bool(n.plan.schema.concrete)
-            self.loop: str | None = n.loop.call if n.loop is not None else None
-        else:  # a replayed node
-            self.concrete = bool(n.concrete)
-            self.loop = n.loop
-        self.call: str = clean(n.call)
-        self.path: str = n.path
-
-    def _conditions(self) -> tuple[list[Seg] | None, str, list[Seg] | None, str,
-                                   list[tuple[str, str]]]:
-        c = self._conds
-        if c is None:
-            c = self._conds = _conditions(self._node)
-            self._node = None  # nothing else needs it
-        return c
-
-    @property
-    def pre(self) -> list[Seg] | None:
-        """The precondition on the edge from the parent; None for ``true`` and the root."""
-        return self._conditions()[0]
-
-    @property
-    def pre_text(self) -> str:
-        return self._conditions()[1]
-
-    @property
-    def post(self) -> list[Seg] | None:
-        return self._conditions()[2]
-
-    @property
-    def post_text(self) -> str:
-        return self._conditions()[3]
-
-    @property
-    def reads(self) -> list[tuple[str, str]]:
-        """World keys the node's conditions read."""
-        return self._conditions()[4]
-
-
-def _parse(text: str) -> Condition | None:
-    from .parser import parse_condition
-
-    try:
-        c = parse_condition(text)
-    except Exception:
-        return None
-    return c  # type: ignore[no-any-return]
-
-
-def _conditions(n: Any) -> tuple[list[Seg] | None, str, list[Seg] | None, str,
-                                 list[tuple[str, str]]]:
-    plan = getattr(n, "plan", None)
-    if plan is not None:  # a live node: the schema's conditions, bound to its arguments
-        parent = n.parent
-        pre: list[Seg] | None = None
-        if n.pre is not None and parent is not None and n.pre.constant is not True:
-            pparams = parent.plan.schema.params
-            pre = _bind(_template(n.pre.source, pparams), binding(pparams, parent.vals),
-                        parent.ents, parent.vals)
-        params = plan.schema.params
-        post = _bind(_template(plan.post.source, params), binding(params, n.vals), n.ents, n.vals)
-        pre_text = "".join(t for t, _ in pre) if pre is not None else "true"
-        return (pre, pre_text, post, "".join(t for t, _ in post),
-                list(dict.fromkeys(n.reads())))
-    # a replayed node: conditions come back as text, parsed again
-    pre_t, post_t = getattr(n, "pre_text", None), getattr(n, "post_text", None)
-    pre_c = _parse(pre_t) if pre_t and n.parent is not None else None
-    post_c = _parse(post_t) if post_t else None
-    if isinstance(pre_c, BoolLit) and pre_c.value:
-        pre_c = None
-    reads: list[tuple[str, str]] = []
-    for c in (pre_c, post_c):
-        if c is not None:  # grounded: every key names its entity, no parameter positions
-            reads.extend(CompiledCondition(c, ()).reads(()))
-    return (segments(pre_c) if pre_c is not None else None,
-            format_condition(pre_c) if pre_c is not None else "true",
-            segments(post_c) if post_c is not None else None,
-            format_condition(post_c) if post_c is not None else (post_t or "?"),
-            list(dict.fromkeys(reads)))
-
-
-def node_info(n: Any) -> NodeInfo:
-    """From a live :class:`~htnexec.tree.Node` or a replayed node alike."""
-    return NodeInfo(n)
-
-
-# ---------------------------------------------------------------- folding
-
-
-@dataclass(slots=True)
-class _Row:
-    """One line of the tree panel."""
-
-    tree: TreeRef
-    node: Any
-    state: NodeState | None
-    prefix: str
-    hidden: int  # descendants folded under this line
-
-
-class _Walk:
-    """One pass over a tree: states, what must stay in view, and fold levels.
-
-    Fold levels, tried from 0 up until the picture fits the height: 0 shows
-    everything; 1 folds accomplished subtrees; 2 folds disabled ones and shows
-    finished trees as their root line; 3 shows idle trees as their root line and
-    folds idle subtrees; 4 hides idle and finished trees behind one summary line;
-    5 keeps only the branches down to running, waiting, failed or focused nodes.
-    A node is drawn at level L when L <= vis[node].
-    """
-
-    __slots__ = ("active", "hist", "kids", "matched", "nodes", "parents", "size", "states", "vis",
-                 "waiting")
-
-    def __init__(self, ref: TreeRef, focus: Callable[[Any], bool] | None) -> None:
-        # One preorder pass collects nodes, parents, children and states; two more
-        # (bottom-up, top-down) decide what stays in view. Plain lists, no objects.
-        nodes: list[Any] = []
-        parents: list[int] = []
-        states: list[NodeState | None] = []
-        kids: list[list[int]] = []
-        stack: list[tuple[Any, int]] = [(ref.root, -1)]
-        pop, push = stack.pop, stack.append
-        state_type = NodeState
-        while stack:
-            n, p = pop()
-            i = len(nodes)
-            nodes.append(n)
-            parents.append(p)
-            kids.append([])
-            if p >= 0:
-                kids[p].append(i)
-            s = n.state
-            states.append(s if type(s) is state_type else None)
-            ch = n.children
-            if ch:
-                for c in reversed(ch):
-                    push((c, i))
-        count = len(nodes)
-        kept = [False] * count
-        size = [1] * count
-        waiting: list[Any] = []
-        finished = ref.finished
-        matched = False
-        for i in range(count):
-            s = states[i]
-            if s in _ACTIVE and (not finished or s is NodeState.FAILED):
-                kept[i] = True
-                if s is NodeState.WAITING:
-                    waiting.append(nodes[i])
-            if focus is not None and focus(nodes[i]):
-                kept[i] = matched = True
-        for i in range(count - 1, 0, -1):  # children come after parents: sizes bottom-up
-            p = parents[i]
-            size[p] += size[i]
-            if kept[i]:
-                kept[p] = True
-        vis = [0] * count
-        active = kept[0]
-        vis[0] = _NEVER if active else 3
-        accomplished, disabled = NodeState.ACCOMPLISHED, NodeState.DISABLED
-        for i in range(1, count):
-            p = parents[i]
-            if kept[i]:
-                vis[i] = vis[p]
-                continue
-            sp = states[p]
-            if kept[p]:
-                fold = 5
-            elif sp is accomplished:
-                fold = 1
-            elif sp is disabled or sp is None or finished:
-                fold = 2
-            else:
-                fold = 3
-            v = vis[p]
-            vis[i] = v if v < fold else fold - 1
-        hist = [0] * 7  # hist[L]: nodes drawn at level L and not at L + 1
-        for v in vis:
-            hist[v if v < 6 else 6] += 1
-        self.nodes, self.parents, self.kids, self.states = nodes, parents, kids, states
-        self.size, self.vis, self.waiting, self.active = size, vis, waiting, active
-        self.hist = hist
-        self.matched = matched
-
-    def lines_at(self, level: int) -> int:
-        return sum(self.hist[level:])
-
-
-# ---------------------------------------------------------------- lines and frames
-
-_CONTROL = {c: " " for c in range(32)} | {127: " "}
-
-
-def clean(text: str) -> str:
-    """Control characters (a newline in a reason, an escape in a value) become spaces."""
-    return text.translate(_CONTROL) if not text.isprintable() else text
-
-
-class Line:
-    """One screen line as (text, style) pieces, with its width in cells.
-
-    The view builds frames from these instead of rich ``Text``: a piece is two
-    strings, a frame renders straight to segments, and nothing wraps, which keeps
-    a 50-line frame to about a millisecond.
-    """
-
-    __slots__ = ("parts", "width")
-
-    def __init__(self, text: str = "", style: str = "") -> None:
-        self.parts: list[tuple[str, str]] = []
-        self.width = 0
-        if text:
-            self.append(text, style)
-
-    def append(self, text: str, style: str = "") -> Line:
-        if text:
-            parts = self.parts
-            if parts and parts[-1][1] == style:  # fewer, longer segments render faster
-                parts[-1] = (parts[-1][0] + text, style)
-            else:
-                parts.append((text, style))
-            self.width += len(text) if text.isascii() else cell_len(text)
-        return self
-
-    def extend(self, other: Line) -> Line:
-        self.parts.extend(other.parts)
-        self.width += other.width
-        return self
-
-    def fit(self, width: int) -> Line:
-        """Cut to ``width`` cells (an ellipsis marks the cut) or pad with spaces."""
-        if self.width > width:
-            keep: list[tuple[str, str]] = []
-            used = 0
-            for text, style in self.parts:
-                w = cell_len(text)
-                if used + w >= width:
-                    room = width - used - 1
-                    if room > 0:
-                        keep.append((set_cell_size(text, room), style))
-                    keep.append(("…", style or "dim"))
-                    break
-                keep.append((text, style))
-                used += w
-            self.parts = keep
-            self.width = width
-        elif self.width < width:
-            self.parts.append((" " * (width - self.width), ""))
-            self.width = width
-        return self
-
-    @property
-    def plain(self) -> str:
-        return "".join(t for t, _ in self.parts)
-
-    def style_of(self, text: str) -> str | None:
-        """The style of the first piece containing ``text`` (for tests)."""
-        for t, s in self.parts:
-            if text in t:
-                return s
-        return None
-
-    def __repr__(self) -> str:
-        return f"<Line {self.plain!r}>"
-
-
-class Frame:
-    """A whole view as lines; a rich renderable that yields its segments directly.
-
-    With ``raw`` (the live display on a real terminal) each line goes out as one
-    pre-coloured control segment: rich writes it as it is and only counts lines,
-    which halves the cost of a redraw. Recording consoles get ordinary segments.
-    """
-
-    def __init__(self, lines: list[Line], raw: bool = False) -> None:
-        self.lines = lines
-        self.raw = raw
-
-    @property
-    def plain(self) -> str:
-        return "\n".join(ln.plain.rstrip() for ln in self.lines)
-
-    def find(self, text: str) -> Line | None:
-        return next((ln for ln in self.lines if text in ln.plain), None)
-
-    def __rich_console__(self, console: Console, options: ConsoleOptions) -> Iterator[Segment]:
-        from rich.segment import Segment
-        from rich.style import Style
-
-        newline = Segment.line()
-        get = console.get_style
-        if self.raw and not console.record:
-            codes = _sgr_table(console)
-            for ln in self.lines:
-                out = []
-                for text, style in ln.parts:
-                    sgr = codes.get(style)
-                    if sgr is None:
-                        sgr = codes[style] = _sgr(console, get(style)) if style else ""
-                    out.append(f"\x1b[{sgr}m{text}\x1b[0m" if sgr else text)
-                # A control segment is written as it is and counts no width.
-                yield Segment("".join(out), None, _RAW)
-                yield newline
-            return
-        styles: dict[str, Style] = {"": Style.null()}
-        for ln in self.lines:
-            for text, style in ln.parts:
-                st = styles.get(style)
-                if st is None:
-                    st = styles[style] = get(style)
-                yield Segment(text, st)
-            yield newline
-
-
-_RAW: Any = ((ControlType.BELL,),)  # any non-empty control marks the text as raw; never sent
-_SGR_TABLES: dict[tuple[int, str | None, bool], dict[str, str]] = {}
-
-
-def _sgr_table(console: Console) -> dict[str, str]:
-    key = (id(console), console.color_system, console.no_color)
-    table = _SGR_TABLES.get(key)
-    if table is None:
-        if len(_SGR_TABLES) > 16:
-            _SGR_TABLES.clear()
-        table = _SGR_TABLES[key] = {}
-    return table
-
-
-def _sgr(console: Console, style: Style) -> str:
-    """The SGR parameters of a style on this console ("" for none)."""
-    from rich.color import ColorSystem
-
-    system = console.color_system
-    if console.no_color:
-        style = style.without_color
-    if system is None:
-        style = style.without_color
-        system = "standard"
-    cs = {"standard": ColorSystem.STANDARD, "256": ColorSystem.EIGHT_BIT,
-          "truecolor": ColorSystem.TRUECOLOR, "windows": ColorSystem.WINDOWS}[system]
-    return style._make_ansi_codes(cs)
-
-
-def _box(title: str, lines: list[Line], width: int, height: int) -> list[Line]:
-    """A rounded box ``width`` cells wide around at most ``height`` lines."""
-    inner = max(1, width - 4)
-    title = title[: max(0, width - 6)]
-    top = Line("╭─ ", "dim").append(title, "bold").append(
-        " " + "─" * max(0, width - 5 - cell_len(title)) + "╮", "dim")
-    out = [top]
-    for ln in lines[: max(1, height)] or [Line("—", "dim")]:
-        out.append(Line("│ ", "dim").extend(ln.fit(inner)).append(" │", "dim"))
-    out.append(Line("╰" + "─" * (width - 2) + "╯", "dim"))
-    return out
-
-
-def condition_line(segs: list[Seg], data: Mapping[str, Any], line: Line | None = None) -> Line:
-    """A condition with its true literals green and its false ones red."""
-    t = line if line is not None else Line()
-    for s, fn in segs:
-        if fn is None:
-            t.append(s, "dim")
-            continue
-        try:
-            ok = fn(data)
-        except Exception:  # a world mutated mid-read: draw it neutral this frame
-            t.append(s)
-            continue
-        t.append(s, "green" if ok else "red")
-    return t
 
 
 def legend() -> Line:
@@ -799,7 +255,7 @@ class LiveView:
     def started_at(self, tree: int, path: str) -> float | None:
         return self._started.get((tree, path))
 
-    def _observe(self, walks: list[tuple[TreeRef, _Walk]], now: float, tick: int,
+    def _observe(self, walks: list[tuple[TreeRef, Walk]], now: float, tick: int,
                  shown: set[int]) -> None:
         """Polling: turn the differences from the last frame into events.
 
@@ -890,7 +346,7 @@ class LiveView:
         side = self.side if self.side is not None else width >= 110
         body_h = total_h - 2  # header and legend
         tree_budget = max(3, body_h - 2 if side else (body_h * 3) // 5 - 2)
-        walks: list[tuple[TreeRef, _Walk]] = []
+        walks: list[tuple[TreeRef, Walk]] = []
         least = 0  # lines the walked trees need at the tightest fold level
         skipped = 0
         for r in refs:
@@ -899,7 +355,7 @@ class LiveView:
                 # cannot be drawn, so they are not walked (a frame costs what it shows).
                 skipped += 1
                 continue
-            w = _Walk(r, self._focus_fn(r))
+            w = Walk(r, self._focus_fn(r))
             if self._focus_match is not None and not w.matched and not self._tree_in_focus(r):
                 continue
             if self.active_only and not w.active:
@@ -917,7 +373,7 @@ class LiveView:
         lines: list[Line] = [self._header(now, wall, refs, walks).fit(width)]
         if side:
             side_w = max(40, min(64, width * 2 // 5))
-            left = _box("trees", tree_lines, width - side_w, tree_budget)
+            left = box("trees", tree_lines, width - side_w, tree_budget)
             right = self._side_panels(rows, walks, data, wall, body_h, side_w)
             for k in range(max(len(left), len(right))):
                 t = left[k] if k < len(left) else Line(" " * (width - side_w))
@@ -925,7 +381,7 @@ class LiveView:
                     t.extend(right[k])
                 lines.append(t)
         else:
-            lines.extend(_box("trees", tree_lines, width, tree_budget))
+            lines.extend(box("trees", tree_lines, width, tree_budget))
             lines.extend(self._side_panels(rows, walks, data, wall,
                                            total_h - len(lines) - 1, width))
         lines.append(legend().fit(width))
@@ -941,8 +397,8 @@ class LiveView:
         m = self._focus_match
         return m is None or m(ref.task)
 
-    def _rows(self, walks: list[tuple[TreeRef, _Walk]], budget: int,
-              skipped: int = 0) -> tuple[list[_Row], str]:
+    def _rows(self, walks: list[tuple[TreeRef, Walk]], budget: int,
+              skipped: int = 0) -> tuple[list[Row], str]:
         idle = [(r, w) for r, w in walks if not w.active]
         level = 5
         for lv in range(6):
@@ -952,11 +408,11 @@ class LiveView:
             if n <= budget:
                 level = lv
                 break
-        rows: list[_Row] = []
+        rows: list[Row] = []
         for r, w in walks:
             if level >= 4 and not w.active:
                 continue
-            rows.extend(_emit(r, w, level))
+            rows.extend(fold_rows(r, w, level))
         summary = ""
         if level >= 4 and idle:
             n_fin = sum(1 for r, _ in idle if r.finished)
@@ -977,7 +433,7 @@ class LiveView:
             summary = more if not summary else f"{more}; {summary}"
         return rows, summary
 
-    def _tree_lines(self, rows: list[_Row], summary: str, now: float, wall: float,
+    def _tree_lines(self, rows: list[Row], summary: str, now: float, wall: float,
                     data: Mapping[str, Any]) -> list[Line]:
         spin = SPINNER[int(wall * 10) % len(SPINNER)]
         holders = self.source.holders() if any(r.state is NodeState.WAITING for r in rows) else {}
@@ -988,7 +444,7 @@ class LiveView:
             out.append(Line("no trees", "dim"))
         return out
 
-    def _line(self, row: _Row, now: float, spin: str, holders: dict[str, str],
+    def _line(self, row: Row, now: float, spin: str, holders: dict[str, str],
               data: Mapping[str, Any]) -> Line:
         n = row.node
         info = self._info(row.tree.id, n)
@@ -1038,7 +494,7 @@ class LiveView:
         return t
 
     def _header(self, now: float, wall: float, refs: list[TreeRef],
-                walks: list[tuple[TreeRef, _Walk]]) -> Line:
+                walks: list[tuple[TreeRef, Walk]]) -> Line:
         src = self.source
         ticks = src.ticks()
         t_mark, k_mark = self._rate_mark
@@ -1063,7 +519,7 @@ class LiveView:
             t.append(f" · focus {self.focus}", "dim")
         return t
 
-    def _side_panels(self, rows: list[_Row], walks: list[tuple[TreeRef, _Walk]],
+    def _side_panels(self, rows: list[Row], walks: list[tuple[TreeRef, Walk]],
                      data: Mapping[str, Any], wall: float, height: int,
                      width: int) -> list[Line]:
         res = self._resource_lines(walks)
@@ -1073,20 +529,20 @@ class LiveView:
         # Heights: the small panels get what they need (up to a share), events the rest.
         room = height - 8  # four boxes' borders
         if room < 4:
-            return _box("events", evs, width, height - 2) if height >= 3 else []
+            return box("events", evs, width, height - 2) if height >= 3 else []
         h_res = min(len(res) or 1, max(1, room // 6))
         h_cond = min(len(cond) or 1, max(1, room // 4))
         h_world = min(len(world) or 1, max(1, room // 3))
         h_ev = max(1, room - h_res - h_cond - h_world)
         return [
-            *_box("world (values the shown conditions read)", world, width, h_world),
-            *_box("conditions of active nodes", cond, width, h_cond),
-            *_box("resources", res, width, h_res),
-            *_box(f"last {self._recent.maxlen} events" if self.watch != "poll"
+            *box("world (values the shown conditions read)", world, width, h_world),
+            *box("conditions of active nodes", cond, width, h_cond),
+            *box("resources", res, width, h_res),
+            *box(f"last {self._recent.maxlen} events" if self.watch != "poll"
                   else "recent changes (seen by the view)", evs, width, h_ev),
         ]
 
-    def _resource_lines(self, walks: list[tuple[TreeRef, _Walk]]) -> list[Line]:
+    def _resource_lines(self, walks: list[tuple[TreeRef, Walk]]) -> list[Line]:
         holders = self.source.holders()
         waiting: dict[str, list[str]] = {}
         for r, w in walks:
@@ -1106,14 +562,14 @@ class LiveView:
             out.append(t)
         return out
 
-    def _condition_lines(self, rows: list[_Row], data: Mapping[str, Any]) -> list[Line]:
+    def _condition_lines(self, rows: list[Row], data: Mapping[str, Any]) -> list[Line]:
         out: list[Line] = []
         for row in rows:
             s = row.state
             if s is None or row.tree.finished:
                 continue
             info = self._info(row.tree.id, row.node)
-            if not (s in _ACTIVE or (s is NodeState.ENABLED and info.concrete)):
+            if not (s in ACTIVE or (s is NodeState.ENABLED and info.concrete)):
                 continue
             t = Line(info.call, STATE_STYLE.get(s.value, ("", ""))[0])
             if info.pre is not None:
@@ -1127,12 +583,12 @@ class LiveView:
             out.append(t)
         return out
 
-    def _world_lines(self, rows: list[_Row], data: Mapping[str, Any], wall: float) -> list[Line]:
+    def _world_lines(self, rows: list[Row], data: Mapping[str, Any], wall: float) -> list[Line]:
         # Keys of active nodes first: they are what the run waits on.
         keys: dict[tuple[str, str], None] = {}
         for active_first in (True, False):
             for row in rows:
-                if (row.state in _ACTIVE) is active_first:
+                if (row.state in ACTIVE) is active_first:
                     for k in self._info(row.tree.id, row.node).reads:
                         keys[k] = None
         out: list[Line] = []
@@ -1195,22 +651,6 @@ _EVENT_STYLE = {
     EventKind.CANCELLED: "magenta", EventKind.RETRY: "yellow",
     EventKind.ACCOMPLISHED: "blue", EventKind.ALLOCATED: "green",
 }
-
-
-def _emit(ref: TreeRef, w: _Walk, level: int) -> Iterator[_Row]:
-    """The rows of one tree at a fold level, with tree guides like ``├─``."""
-    nodes, vis, size, states, kids = w.nodes, w.vis, w.size, w.states, w.kids
-
-    def visit(i: int, prefix: str, conn: str) -> Iterator[_Row]:
-        shown = [c for c in kids[i] if vis[c] >= level]
-        hidden = size[i] - 1 - sum(size[c] for c in shown)
-        yield _Row(ref, nodes[i], states[i], prefix + conn, hidden)
-        below = prefix + ("" if not conn else ("   " if conn == "└─ " else "│  "))
-        for j, c in enumerate(shown):
-            yield from visit(c, below, "└─ " if j == len(shown) - 1 else "├─ ")
-
-    if vis[0] >= level:
-        yield from visit(0, "", "")
 
 
 def _focus_matcher(pattern: str | None) -> Callable[[str], bool] | None:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from depal.models import Box
+from depal.selection.cases import Box
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "pallets"
 

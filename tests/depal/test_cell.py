@@ -11,9 +11,9 @@ pytest.importorskip("pybullet")
 pytest.importorskip("pinocchio")
 pytest.importorskip("ompl")
 
-from depal.cell import Cell, CellRobot, load_layout
-from depal.models import GraspMode
-from depal.perception import VisionSystem
+from depal.cell import Cell, CellRobot, load_layout, suction
+from depal.cell.perception import VisionSystem
+from depal.selection.cases import GraspMode
 
 from .conftest import box
 
@@ -96,12 +96,12 @@ def test_suction_needs_the_pad_on_the_right_face() -> None:
     robot = CellRobot(cell, seed=0)
     assert robot.approach("a", "vertical").ok
     # the vertical pad lies on the top face; the horizontal one is elsewhere
-    refused = cell.grasp("a", "horizontal")
+    refused = suction.grasp(cell, "a", "horizontal")
     assert not refused.ok and refused.reason is not None
     assert cell.held is None
-    assert cell.grasp("a", "vertical").ok
+    assert suction.grasp(cell, "a", "vertical").ok
     assert cell.held is not None and cell.held.box == "a"
-    assert not cell.grasp("a", "vertical").ok  # already holding
+    assert not suction.grasp(cell, "a", "vertical").ok  # already holding
     # a held case follows the pad (the constraint acts in physics steps)
     z0 = cell.box_pose("a")[0][2]
     q = cell.arm()
@@ -109,10 +109,10 @@ def test_suction_needs_the_pad_on_the_right_face() -> None:
     cell.set_arm(q)
     cell.step(0.5)
     assert cell.box_pose("a")[0][2] > z0 + 0.02
-    assert cell.release() == "a" and cell.held is None
+    assert suction.release(cell) == "a" and cell.held is None
     far = Cell(seed=0)
     far.load_pallet([box("z", (1.5, 0.4, 0.0), (1.8, 0.7, 0.2))])
-    assert not far.grasp("z", "vertical").ok  # the pad is nowhere near
+    assert not suction.grasp(far, "z", "vertical").ok  # the pad is nowhere near
 
 
 def test_collapse_is_detected_when_a_support_is_removed() -> None:

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from depal.experiments import DirectEngine, Modality, RequestSpec, run_episode
-from depal.generator import generate_pallet
+from depal.experiments.episode import DirectEngine, Modality, RequestSpec, run_episode
+from depal.selection.generator import generate_pallet
 
 try:
-    from depal.executive_engine import ExecutiveEngine
+    from depal.experiments.executive_engine import ExecutiveEngine
 except ImportError as exc:  # htnexec's executive is not importable in this checkout
     pytest.skip(f"htnexec executive unavailable: {exc}", allow_module_level=True)
 

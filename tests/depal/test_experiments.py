@@ -14,9 +14,9 @@ from depal.experiments import (
     run_episode,
     run_table1,
 )
-from depal.generator import generate_pallet
-from depal.models import load_pallet
-from depal.stability import PillarCounter
+from depal.selection.generator import generate_pallet
+from depal.selection.pallet import load_pallet
+from depal.selection.stability import PillarCounter
 
 from .conftest import EXAMPLES, box
 

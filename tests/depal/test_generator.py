@@ -5,9 +5,9 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from depal.generator import PalletSpec, generate_pallet
-from depal.geometry import extents, interval_overlap
-from depal.validation import pallet_problems
+from depal.selection.generator import PalletSpec, generate_pallet
+from depal.selection.geometry import extents, interval_overlap
+from depal.selection.validation import pallet_problems
 
 
 @settings(max_examples=25, deadline=None)

@@ -5,9 +5,10 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from depal.generator import generate_pallet
-from depal.graph import OCCLUSION, REST, build_graph, build_graph_naive
-from depal.models import Box, load_pallet
+from depal.selection.cases import Box
+from depal.selection.generator import generate_pallet
+from depal.selection.graph import OCCLUSION, REST, build_graph, build_graph_naive
+from depal.selection.pallet import load_pallet
 
 from .conftest import EXAMPLES, box
 

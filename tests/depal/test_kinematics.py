@@ -12,9 +12,11 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("pybullet")
 
-from depal.graph import build_graph
-from depal.kinematics import KR60, KR60GraspCheck, Pose, grasp_poses
-from depal.models import Box, GraspMode
+from depal.cell.frames import Pose
+from depal.cell.grasps import KR60GraspCheck, grasp_poses
+from depal.cell.kinematics import KR60
+from depal.selection.cases import Box, GraspMode
+from depal.selection.graph import build_graph
 
 from .conftest import box
 
@@ -152,7 +154,7 @@ def test_grasp_check_follows_geometry_then_reach(grasp_check: KR60GraspCheck) ->
 
 def test_import_depal_loads_no_simulator() -> None:
     code = (
-        "import sys, depal, depal.models, depal.grasping, depal.selection\n"
+        "import sys, depal, depal.selection, depal.cell, depal.logistics, depal.experiments\n"
         "bad = [m for m in ('pybullet', 'pinocchio', 'ompl') if m in sys.modules]\n"
         "print(','.join(bad))\n"
     )

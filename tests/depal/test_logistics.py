@@ -17,9 +17,10 @@ import pytest
 
 from depal.cli import main
 from depal.errors import DataError, DepalError
-from depal.generator import generate_pallet
-from depal.logistics import LogisticsDB, LogisticsError
-from depal.models import Box, Pallet, load_pallet
+from depal.logistics.database import LogisticsDB, LogisticsError
+from depal.selection.cases import Box
+from depal.selection.generator import generate_pallet
+from depal.selection.pallet import Pallet, load_pallet
 
 from .conftest import EXAMPLES
 

@@ -11,9 +11,15 @@ pytest.importorskip("ompl")
 pytest.importorskip("pybullet")
 pytest.importorskip("pinocchio")
 
-from depal.cell import planning_scene
-from depal.kinematics import KR60, Pose, frame_with_z
-from depal.planning import CollisionScene, JointPlanner, PlannerSettings, time_parameterise
+from depal.cell.frames import Pose, frame_with_z
+from depal.cell.kinematics import KR60
+from depal.cell.planning import (
+    CollisionScene,
+    JointPlanner,
+    PlannerSettings,
+    planning_scene,
+    time_parameterise,
+)
 
 from .conftest import box
 

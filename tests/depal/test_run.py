@@ -20,10 +20,9 @@ pytest.importorskip("pybullet")
 pytest.importorskip("pinocchio")
 pytest.importorskip("ompl")
 
-from depal import run_cli
 from depal.cli import main
-from depal.logistics import LogisticsDB
-from depal.models import Pallet
+from depal.cli import run as run_cli
+from depal.logistics.database import LogisticsDB
 from depal.run import (
     DEFAULT_BOXES,
     DEFAULT_SEED,
@@ -31,6 +30,7 @@ from depal.run import (
     RunConfig,
     builtin_pallet,
 )
+from depal.selection.pallet import Pallet
 from htnexec import EventKind
 
 SUMMARY_KEYS = ["boxes", "stored", "failed", "speed", "sim_time_s", "wall_time_s", "collapses",

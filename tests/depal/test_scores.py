@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from depal.graph import build_graph
-from depal.models import Request, load_pallet
-from depal.scores import combined_score, position_priority, request_priority
+from depal.selection.cases import Request
+from depal.selection.graph import build_graph
+from depal.selection.pallet import load_pallet
+from depal.selection.scores import combined_score, position_priority, request_priority
 
 from .conftest import EXAMPLES, box
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from depal.graph import DependencyGraph
-from depal.grasping import geometric_grasp
-from depal.models import Box, GraspMode, SelectionJSON, load_pallet
 from depal.selection import select
+from depal.selection.algorithm1 import SelectionJSON
+from depal.selection.cases import Box, GraspMode
+from depal.selection.graph import DependencyGraph
+from depal.selection.grasping import geometric_grasp
+from depal.selection.pallet import load_pallet
 
 from .conftest import EXAMPLES, box
 

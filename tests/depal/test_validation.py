@@ -7,8 +7,9 @@ import json
 import pytest
 
 from depal.errors import DataError
-from depal.models import load_pallet, make_requests, parse_pallet
 from depal.selection import select
+from depal.selection.cases import make_requests
+from depal.selection.pallet import load_pallet, parse_pallet
 
 from .conftest import box
 

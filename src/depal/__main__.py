@@ -1,0 +1,5 @@
+"""``python -m depal``: the ``depal`` command."""
+
+from depal.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,215 @@
+"""The cell file (``robots/cell.json``) as models: pallet, trolleys, shelf, reader, camera.
+
+:class:`CellLayout` is what a site edits to describe its cell; :class:`Compartment` is the
+free inner volume of one trolley or shelf compartment, where cases are stored. Pure data
+and geometry: no simulator.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from depal.cell.frames import rot_z
+
+__all__ = [
+    "ROBOTS_DIR",
+    "CameraSpec",
+    "CellBounds",
+    "CellLayout",
+    "Compartment",
+    "PalletSpec",
+    "PedestalSpec",
+    "ReaderSpec",
+    "RobotSpec",
+    "StorageSpec",
+    "load_layout",
+]
+
+
+ROBOTS_DIR = Path(__file__).resolve().parents[3] / "robots"
+"""The repository's ``robots/`` folder: the URDF and the cell layout are data, not code."""
+
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+PANEL = 0.03
+"""Thickness (m) of shelf plates."""
+WALL = 0.02
+"""Thickness (m) of side walls, back walls and dividers."""
+
+
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class PedestalSpec(_Spec):
+    center: Vec3
+    size: Vec3
+
+
+class RobotSpec(_Spec):
+    urdf: str
+    pedestal: PedestalSpec
+    home: tuple[float, float, float, float, float, float]
+
+
+class PalletSpec(_Spec):
+    center: Vec3
+    size: Vec3
+
+
+class StorageSpec(_Spec):
+    """A trolley or shelf: open towards the robot (unit −y), filled from the front (or the top)."""
+
+    id: str
+    kind: Literal["trolley", "shelf"]
+    center: Vec2
+    yaw: float
+    size: Vec3 = Field(description="width (across the opening), depth, height")
+    levels: list[float] = Field(min_length=1, description="shelf-surface heights above the floor")
+    columns: int = Field(default=1, ge=1)
+    roof: bool = False
+
+
+class ReaderSpec(_Spec):
+    """A scan window looking up: a case held above it, within ``range``, is read."""
+
+    id: str
+    center: Vec2
+    window_z: float
+    window: Vec2
+    range: Vec2
+
+
+class CameraSpec(_Spec):
+    position: Vec3
+    target: Vec3
+    up: Vec3 = (0.0, 0.0, 1.0)
+    fov_deg: float = 58.0
+    width: int = 320
+    height: int = 240
+    near: float = 0.1
+    far: float = 6.0
+    beam_z: float | None = None
+    """Height of the overhead beam the camera hangs from (an obstacle too); None for no beam."""
+
+
+class CellBounds(_Spec):
+    x: Vec2
+    y: Vec2
+
+
+class CellLayout(_Spec):
+    """``robots/cell.json``: where everything stands, in the robot frame (m, rad)."""
+
+    comment: str | None = Field(default=None, alias="_comment")
+    cell: CellBounds
+    floor_z: float
+    robot: RobotSpec
+    pallet: PalletSpec
+    storage: list[StorageSpec]
+    reader: ReaderSpec
+    camera: CameraSpec
+    source: Path | None = Field(default=None, exclude=True)
+
+    @property
+    def urdf_path(self) -> Path:
+        base = self.source.parent if self.source is not None else ROBOTS_DIR
+        return base / self.robot.urdf
+
+    @property
+    def home(self) -> np.ndarray:
+        return np.array(self.robot.home, dtype=float)
+
+    def compartments(self) -> dict[str, Compartment]:
+        """Every compartment by id (``trolley1/1`` …), bottom level first."""
+        out: dict[str, Compartment] = {}
+        for unit in self.storage:
+            for comp in _unit_compartments(unit, self.floor_z):
+                out[comp.id] = comp
+        return out
+
+
+def load_layout(path: str | Path | None = None) -> CellLayout:
+    """Read a cell layout (default ``robots/cell.json``)."""
+    src = Path(path) if path is not None else ROBOTS_DIR / "cell.json"
+    data = json.loads(src.read_text(encoding="utf-8"))
+    return CellLayout.model_validate({**data, "source": src})
+
+
+@dataclass(frozen=True, slots=True)
+class Compartment:
+    """The free inner volume of one compartment, as a box in its unit's axes."""
+
+    id: str
+    unit: str
+    center: np.ndarray
+    """World centre of the inner volume."""
+    size: np.ndarray
+    """Inner extents along the unit's x (across), y (depth), z (up)."""
+    yaw: float
+    open_top: bool
+    wall_top: float
+    """World z of the unit's walls: what a case must clear to come in from above."""
+
+    @property
+    def rotation(self) -> np.ndarray:
+        return rot_z(self.yaw)
+
+    @property
+    def inward(self) -> np.ndarray:
+        """World direction from the opening into the unit (the unit's +y)."""
+        return self.rotation[:, 1]
+
+    @property
+    def floor_z(self) -> float:
+        return float(self.center[2] - self.size[2] / 2)
+
+    def local(self, points: np.ndarray) -> np.ndarray:
+        """Points (n, 3) in the compartment's axes, relative to its centre."""
+        return (np.atleast_2d(points) - self.center) @ self.rotation
+
+    def contains(self, corners: np.ndarray, tol: float = 0.005) -> bool:
+        """Whether every point (a case's corners) lies inside, ``tol`` allowed on each side."""
+        loc = self.local(corners)
+        half = self.size / 2 + tol
+        top = np.inf if self.open_top else half[2]
+        return bool(
+            np.all(np.abs(loc[:, :2]) <= half[:2]) and np.all(loc[:, 2] >= -half[2])
+            and np.all(loc[:, 2] <= top)
+        )
+
+
+def _unit_compartments(unit: StorageSpec, floor_z: float) -> list[Compartment]:
+    w, d, h = unit.size
+    rot = rot_z(unit.yaw)
+    origin = np.array([unit.center[0], unit.center[1], floor_z])
+    inner_w = w - 2 * WALL - (unit.columns - 1) * WALL
+    cw = inner_w / unit.columns
+    depth = d - WALL
+    comps = []
+    index = 1
+    for k, level in enumerate(unit.levels):
+        if k + 1 < len(unit.levels):
+            top_of = unit.levels[k + 1] - PANEL
+        else:
+            top_of = h - (PANEL if unit.roof else 0.0)
+        open_top = k + 1 == len(unit.levels) and not unit.roof
+        for j in range(unit.columns):
+            x = -w / 2 + WALL + j * (cw + WALL) + cw / 2
+            local = np.array([x, -d / 2 + depth / 2, (level + top_of) / 2])
+            comps.append(Compartment(
+                id=f"{unit.id}/{index}", unit=unit.id, center=origin + rot @ local,
+                size=np.array([cw, depth, top_of - level]), yaw=unit.yaw, open_top=open_top,
+                wall_top=floor_z + h,
+            ))
+            index += 1
+    return comps

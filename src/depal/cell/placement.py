@@ -1,0 +1,88 @@
+"""Where a case goes in a trolley or shelf compartment: the free spots, best first.
+
+Pure geometry over a :class:`~depal.cell.layout.Compartment` and the corners of the
+cases around it; no simulator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from depal.cell.layout import Compartment
+
+__all__ = ["place_spots"]
+
+
+def place_spots(
+    comp: Compartment, ext: np.ndarray, cases: Sequence[np.ndarray], *, from_top: bool,
+    front_inset: float,
+) -> list[tuple[np.ndarray, float]]:
+    """Where in ``comp`` a case of extents ``ext`` (unit axes) can go, best first.
+
+    ``cases`` are the corners (8, 3) of the cases that may be in or near it. Each spot is
+    (world centre, the height its way in must clear). Trolleys and shelves are filled
+    horizontally: on the compartment floor first, from the unit's −x side across and from
+    the back forwards, each case 2 cm from its neighbours; then on top of a case, centred
+    over it as far as the walls allow (as a person would stack them). Coming in from the
+    side (``from_top`` false), a case is set ``front_inset`` behind the opening.
+    """
+    half = comp.size / 2
+    room = half[:2] - ext[:2] / 2 - 0.01
+    if np.any(room < 0):
+        return []
+    floor = -half[2]
+    gap = 0.02
+    others: list[tuple[np.ndarray, np.ndarray]] = []  # local (lo, hi) of cases inside
+    for corners in cases:
+        loc = comp.local(corners)
+        lo, hi = loc.min(axis=0), loc.max(axis=0)
+        centre = (lo + hi) / 2
+        if np.all(np.abs(centre[:2]) <= half[:2] + 0.02) and hi[2] > floor - 0.02 and (
+            comp.open_top or lo[2] < half[2]
+        ):
+            others.append((lo, hi))
+    clear_z = max([comp.wall_top] + [float(comp.center[2] + hi[2]) for _, hi in others])
+    front_y = -half[1] + front_inset + ext[1] / 2
+    xs = {0.0, -float(room[0]), float(room[0])}
+    ys = {0.0, -float(room[1]), float(room[1])} if from_top else {front_y}
+    for lo, hi in others:  # right beside each case already there
+        xs |= {float(hi[0]) + gap + ext[0] / 2, float(lo[0]) - gap - ext[0] / 2}
+        if from_top:
+            ys |= {float(hi[1]) + gap + ext[1] / 2, float(lo[1]) - gap - ext[1] / 2}
+    xs = {x for x in xs if abs(x) <= room[0] + 1e-9}
+    ys = {y for y in ys if abs(y) <= room[1] + 1e-9}
+    top = np.inf if comp.open_top else half[2] - 0.02
+
+    def overlapping(x: float, y: float) -> list[tuple[np.ndarray, np.ndarray]]:
+        lo = np.array([x - ext[0] / 2, y - ext[1] / 2]) - 0.005
+        hi = np.array([x + ext[0] / 2, y + ext[1] / 2]) + 0.005
+        return [(olo, ohi) for olo, ohi in others
+                if np.all(olo[:2] < hi) and np.all(ohi[:2] > lo)]
+
+    def world(x: float, y: float, support: float) -> np.ndarray:
+        local = np.array([x, y, support + ext[2] / 2 + 0.01])
+        return comp.center + comp.rotation @ local
+
+    on_floor = [(x, y) for x in xs for y in ys if not overlapping(x, y)]
+    on_floor.sort(key=lambda xy: (round(xy[0], 4), -xy[1]))
+    out = [(world(x, y, floor), clear_z) for x, y in on_floor
+           if floor + ext[2] <= top][:8]
+    stacked = []
+    for lo, hi in others if from_top else []:
+        # centred over the case, or shifted away from the walls as far as its centre
+        # stays 3 cm inside the top it rests on
+        mid, reach = (lo[:2] + hi[:2]) / 2, (hi[:2] - lo[:2]) / 2 - 0.03
+        x, y = (float(v) for v in np.clip(mid, -room, room))
+        support = float(hi[2])
+        if np.any(np.abs(np.array([x, y]) - mid) > reach) or support + ext[2] > top:
+            continue
+        under = overlapping(x, y)
+        # it rests on this case alone: nothing under it reaches as high
+        if any(ohi[2] > support + 1e-3 for _, ohi in under) or sum(
+                ohi[2] > support - 0.02 for _, ohi in under) != 1:
+            continue
+        stacked.append((support, x, -y, world(x, y, support)))
+    stacked.sort(key=lambda c: (round(c[0], 4), round(c[1], 4), c[2]))
+    return out + [(centre, clear_z) for *_, centre in stacked[:4]]

@@ -1,0 +1,526 @@
+"""Joint-space motion planning for the KR60: collision checks in PyBullet, RRTConnect in OMPL.
+
+A :class:`CollisionScene` is a PyBullet DIRECT world used only for checks: the arm, the
+static cell and boxes as static copies (from the simulator or from perception), plus a
+held case that follows the TCP during checks (constraints act only in ``stepSimulation``,
+so a check must move it itself). :class:`JointPlanner` runs RRTConnect with a validity
+resolution fine enough not to graze obstacles (0.01 rad), simplifies within a
+time cap and is seeded per query. :func:`time_parameterise` turns joint paths into
+trajectories within the joint speed limits scaled by a ``speed`` fraction.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from pybullet_utils.bullet_client import BulletClient
+
+from depal.cell.kinematics import KR60
+from depal.cell.layout import CellLayout, load_layout
+from depal.cell.scene import build_static, load_robot
+from depal.errors import DepalError
+from depal.selection.cases import Box
+
+__all__ = [
+    "CollisionScene",
+    "JointPlanner",
+    "MotionPlan",
+    "PlannerSettings",
+    "PlanningError",
+    "Trajectory",
+    "box_pose",
+    "planning_scene",
+    "time_parameterise",
+]
+
+
+class PlanningError(DepalError):
+    """A motion could not be planned (start in collision, no path, unreachable goal)."""
+
+
+def box_pose(box: Box) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
+    """PyBullet (position, quaternion xyzw) of a depal box: its centre and yaw about z."""
+    half = box.yaw / 2
+    return tuple(box.center), (0.0, 0.0, math.sin(half), math.cos(half))  # type: ignore[return-value]
+
+
+BodySpec = tuple[Sequence[float], Sequence[float], Sequence[float]]
+"""(size xyz, position, quaternion xyzw) of a box body."""
+
+
+class CollisionScene:
+    """The arm among obstacles, for validity checks only (never stepped).
+
+    ``static`` are the cell's bodies; boxes come and go with :meth:`set_boxes` or
+    :meth:`set_bodies`. A check is a penetration test (PyBullet reports box–box contacts
+    only once they overlap), so the clearance ``margin`` is built into the obstacles: box
+    copies are made ``margin`` larger on every side, as the static bodies should be (see
+    :func:`depal.cell.planning_scene`). Self-collision uses the arm's own shapes.
+    """
+
+    def __init__(
+        self,
+        client: Any,
+        robot: int,
+        joints: Sequence[int],
+        links: Mapping[str, int],
+        static: Iterable[int],
+        *,
+        home: Sequence[float],
+        margin: float = 0.005,
+        gripper_links: Iterable[str] = ("gripper", "pad_vertical", "pad_horizontal",
+                                        "tcp_vertical", "tcp_horizontal", "flange"),
+    ) -> None:
+        self.client = client
+        self.robot = robot
+        self.joints = list(joints)
+        self.links = dict(links)
+        self.static = list(static)
+        self.home = np.asarray(home, dtype=float)
+        self.margin = margin
+        self.gripper_links = {self.links[n] for n in gripper_links if n in self.links}
+        self._boxes: dict[str, tuple[int, tuple[float, ...]]] = {}
+        """id → (body, size): copies of cases, inflated by ``margin``."""
+        self._held: int | None = None
+        self._held_link = -1
+        self._held_offset: tuple[Any, Any] | None = None
+        self._zero = [[0.0]] * len(self.joints)
+        self.checks = 0
+        """Validity checks done so far (for benchmarks)."""
+
+    # -- boxes -------------------------------------------------------------------------------
+
+    def set_boxes(self, boxes: Iterable[Box]) -> None:
+        """Make the box copies exactly ``boxes`` (created, moved or removed as needed)."""
+        self.set_bodies({b.id: (b.size, *box_pose(b)) for b in boxes})
+
+    def set_bodies(self, specs: Mapping[str, BodySpec]) -> None:
+        c = self.client
+        for box_id in [k for k in self._boxes if k not in specs]:
+            c.removeBody(self._boxes.pop(box_id)[0])
+        for box_id, (size, pos, quat) in specs.items():
+            key = tuple(round(float(s), 5) for s in size)
+            have = self._boxes.get(box_id)
+            if have is not None and have[1] != key:
+                c.removeBody(have[0])
+                have = None
+            if have is None:
+                half = [s / 2 + self.margin for s in key]
+                shape = c.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+                body = c.createMultiBody(0.0, shape, -1, list(pos), list(quat))
+                self._boxes[box_id] = (body, key)
+            else:
+                c.resetBasePositionAndOrientation(have[0], list(pos), list(quat))
+
+    def box_bodies(self, ids: Iterable[str]) -> frozenset[int]:
+        """Body ids of the named box copies (for ``ignore``)."""
+        return frozenset(self._boxes[i][0] for i in ids if i in self._boxes)
+
+    def box_ids(self) -> list[str]:
+        return list(self._boxes)
+
+    # -- held case ---------------------------------------------------------------------------
+
+    def set_held(self, size: Sequence[float], link: str, offset: tuple[Any, Any]) -> None:
+        """A case carried at ``offset`` = (position, quaternion) in ``link``'s frame."""
+        self.clear_held()
+        c = self.client
+        shape = c.createCollisionShape(p.GEOM_BOX, halfExtents=[s / 2 for s in size])
+        # not static: Bullet never tests static against static (the box copies); the world
+        # is never stepped, so the mass only makes it collide
+        self._held = c.createMultiBody(1.0, shape, -1, [0, 0, -10], [0, 0, 0, 1])
+        self._held_link = self.links[link]
+        self._held_offset = (list(offset[0]), list(offset[1]))
+        for li in self.gripper_links:  # the case lies on its pad: not a collision
+            c.setCollisionFilterPair(self.robot, self._held, li, -1, 0)
+
+    def clear_held(self) -> None:
+        if self._held is not None:
+            self.client.removeBody(self._held)
+        self._held = None
+        self._held_offset = None
+
+    @property
+    def holding(self) -> bool:
+        return self._held is not None
+
+    # -- checks ------------------------------------------------------------------------------
+
+    def set_configuration(self, q: Sequence[float]) -> None:
+        c = self.client
+        c.resetJointStatesMultiDof(self.robot, self.joints, [[float(v)] for v in q], self._zero)
+        if self._held is not None and self._held_offset is not None:
+            ls = c.getLinkState(self.robot, self._held_link, computeForwardKinematics=1)
+            pos, orn = c.multiplyTransforms(ls[4], ls[5], *self._held_offset)
+            c.resetBasePositionAndOrientation(self._held, pos, orn)
+
+    def in_collision(self, q: Sequence[float], ignore: frozenset[int] = frozenset()) -> bool:
+        """Whether the arm (or the held case) at ``q`` hits anything not in ``ignore``."""
+        self.checks += 1
+        c = self.client
+        self.set_configuration(q)
+        c.performCollisionDetection()
+        robot, held = self.robot, self._held
+        for pt in c.getContactPoints(bodyA=robot):
+            other = pt[2]
+            if pt[8] >= 0.0 or other in ignore:
+                continue
+            if other != held or pt[3] not in self.gripper_links:
+                return True
+        if self._held is not None:
+            for pt in c.getContactPoints(bodyA=self._held):
+                if pt[2] != robot and pt[2] not in ignore and pt[8] < 0.0:
+                    return True
+        return False
+
+    def held_contacts(self, q: Sequence[float]) -> frozenset[int]:
+        """Bodies the held case overlaps at ``q``: at a grasp, its support and neighbours."""
+        if self._held is None:
+            return frozenset()
+        self.set_configuration(q)
+        self.client.performCollisionDetection()
+        return frozenset(pt[2] for pt in self.client.getContactPoints(bodyA=self._held)
+                         if pt[8] < 0.0 and pt[2] != self.robot)
+
+    def motion_free(
+        self,
+        qa: Sequence[float],
+        qb: Sequence[float],
+        *,
+        step: float = 0.01,
+        ignore: frozenset[int] = frozenset(),
+    ) -> bool:
+        """Whether the joint-space segment qa → qb is free, checked every ``step`` rad (L2)."""
+        a, b = np.asarray(qa, dtype=float), np.asarray(qb, dtype=float)
+        n = max(1, math.ceil(float(np.linalg.norm(b - a)) / step))
+        return not any(self.in_collision(a + (b - a) * (k / n), ignore) for k in range(n + 1))
+
+    def path_free(
+        self,
+        path: np.ndarray,
+        *,
+        step: float = 0.01,
+        ignore: frozenset[int] = frozenset(),
+    ) -> bool:
+        """Whether every edge of a joint polyline is free at ``step`` resolution."""
+        return all(
+            self.motion_free(path[k], path[k + 1], step=step, ignore=ignore)
+            for k in range(len(path) - 1)
+        )
+
+    def contacts(self, q: Sequence[float]) -> list[tuple[int, int, float]]:
+        """(robot link, other body, depth) of each penetration at ``q``: for diagnostics."""
+        self.set_configuration(q)
+        self.client.performCollisionDetection()
+        return [(pt[3], pt[2], pt[8]) for pt in self.client.getContactPoints(bodyA=self.robot)
+                if pt[8] < 0.0]
+
+
+# -- planning -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerSettings:
+    """RRTConnect settings; defaults follow STACK-NOTES' measurements."""
+
+    time_limit: float = 3.0
+    """Seconds RRTConnect may search before giving up."""
+    simplify_rounds: int = 4
+    """Passes of vertex reduction + shortcuts + collapsing (fewer when a pass changes nothing)."""
+    simplify_time: float = 0.5
+    """Wall-time cap on simplification (checked between passes): it can cost more than a solve."""
+    resolution: float = 0.01
+    """Joint step (rad, L2 over the six joints) between validity checks along a motion."""
+    range: float = 0.0
+    """RRTConnect's extension length (rad); 0 keeps OMPL's default (a fifth of the extent)."""
+
+
+@dataclass(slots=True)
+class MotionPlan:
+    """The result of one query: the joint waypoints and what they cost to find."""
+
+    ok: bool
+    path: np.ndarray
+    """(k, 6) waypoints from start to goal; empty when ``ok`` is false."""
+    solve_s: float = 0.0
+    simplify_s: float = 0.0
+    reason: str | None = None
+    checks: int = 0
+
+    @property
+    def plan_s(self) -> float:
+        return self.solve_s + self.simplify_s
+
+
+_LOG_SET = False
+
+
+def _quiet_ompl() -> None:
+    global _LOG_SET
+    if not _LOG_SET:
+        from ompl import util as ou
+
+        ou.setLogLevel(ou.LOG_WARN)
+        _LOG_SET = True
+
+
+class JointPlanner:
+    """RRTConnect from one configuration to another in ``scene``, within ``lower``/``upper``.
+
+    OMPL objects are made per query and dropped with it (nanobind reports objects still
+    alive at exit as leaks).
+    """
+
+    def __init__(
+        self,
+        scene: CollisionScene,
+        lower: Sequence[float],
+        upper: Sequence[float],
+        settings: PlannerSettings | None = None,
+    ) -> None:
+        self.scene = scene
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.settings = settings or PlannerSettings()
+
+    def plan(
+        self,
+        q_start: Sequence[float],
+        q_goal: Sequence[float],
+        *,
+        seed: int = 0,
+        ignore: frozenset[int] = frozenset(),
+    ) -> MotionPlan:
+        """A collision-free joint path (simplified), or ``ok=False`` with the reason."""
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+
+        _quiet_ompl()
+        s = self.settings
+        scene = self.scene
+        qa, qb = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
+        empty = np.zeros((0, len(qa)))
+        for name, q in (("start", qa), ("goal", qb)):
+            if np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9):
+                return MotionPlan(False, empty, reason=f"{name} outside the joint limits")
+            if scene.in_collision(q, ignore):
+                return MotionPlan(False, empty, reason=f"{name} in collision")
+        checks0 = scene.checks
+        if scene.motion_free(qa, qb, step=s.resolution, ignore=ignore):
+            # the direct move is free: no search needed (and no detour from a random tree)
+            return MotionPlan(True, np.array([qa, qb]), checks=scene.checks - checks0)
+
+        # OMPL's RNG is global: reseeding per query (with its "already started" message
+        # silenced) makes each query reproducible whatever ran before it
+        ou.setLogLevel(ou.LOG_NONE)
+        ou.RNG.setSeed(int(seed) % 2_000_000_000 + 1)
+        ou.setLogLevel(ou.LOG_WARN)
+
+        n = len(qa)
+        space = ob.RealVectorStateSpace(n)
+        bounds = ob.RealVectorBounds(n)
+        for i in range(n):
+            bounds.setLow(i, float(self.lower[i]))
+            bounds.setHigh(i, float(self.upper[i]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+
+        def valid(state: Any) -> bool:
+            return not scene.in_collision(state[0:n], ignore)
+
+        ss.setStateValidityChecker(valid)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(s.resolution / space.getMaximumExtent())
+        planner = og.RRTConnect(si)
+        if s.range > 0:
+            planner.setRange(s.range)
+        ss.setPlanner(planner)
+        start, goal = space.allocState(), space.allocState()
+        start[0:n] = [float(v) for v in qa]
+        goal[0:n] = [float(v) for v in qb]
+        ss.setStartAndGoalStates(start, goal)
+        t0 = time.perf_counter()
+        status = ss.solve(s.time_limit)
+        solve_s = time.perf_counter() - t0
+        if status != ob.PlannerStatus.EXACT_SOLUTION:
+            return MotionPlan(False, empty, solve_s, reason=f"no path in {s.time_limit:g} s",
+                              checks=scene.checks - checks0)
+        path = ss.getSolutionPath()
+        t1 = time.perf_counter()
+        # fixed passes rather than ss.simplifySolution(t): a time budget makes the result
+        # depend on the machine's speed; the time cap only stops passes in a pathological case
+        simplifier = og.PathSimplifier(si)
+        for _ in range(s.simplify_rounds):
+            changed = simplifier.reduceVertices(path)
+            changed = simplifier.partialShortcutPath(path) or changed
+            changed = simplifier.collapseCloseVertices(path) or changed
+            if not changed or time.perf_counter() - t1 > s.simplify_time:
+                break
+        simplify_s = time.perf_counter() - t1
+        pts = np.array([path.getState(k)[0:n] for k in range(path.getStateCount())], dtype=float)
+        pts[0], pts[-1] = qa, qb
+        return MotionPlan(True, pts, solve_s, simplify_s, checks=scene.checks - checks0)
+
+
+# -- time parameterisation -----------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Segment:
+    """One polyline run with a trapezoidal profile on its full-speed time u ∈ [0, u_total]."""
+
+    points: np.ndarray
+    knots: np.ndarray
+    """Cumulative full-speed time at each point (the slowest joint at its speed limit)."""
+    t0: float
+    ramp: float
+    """Seconds to reach full speed (or the peak, on a short segment)."""
+    cruise: float
+    peak: float
+    """Peak du/dt (1 = every edge at its limiting joint's scaled maximum speed)."""
+
+    @property
+    def duration(self) -> float:
+        return 2 * self.ramp + self.cruise
+
+    def u_at(self, t: float) -> tuple[float, float]:
+        """Path time u and its rate du/dt at local time t."""
+        acc = self.peak / self.ramp if self.ramp > 0 else 0.0
+        if t <= 0:
+            return 0.0, 0.0
+        if t < self.ramp:
+            return 0.5 * acc * t * t, acc * t
+        u_ramp = 0.5 * self.peak * self.ramp
+        if t < self.ramp + self.cruise:
+            return u_ramp + self.peak * (t - self.ramp), self.peak
+        td = min(t - self.ramp - self.cruise, self.ramp)
+        return (
+            u_ramp + self.peak * self.cruise + self.peak * td - 0.5 * acc * td * td,
+            self.peak - acc * td,
+        )
+
+    def state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        u, rate = self.u_at(t)
+        k = int(np.searchsorted(self.knots, u, side="right")) - 1
+        k = min(max(k, 0), len(self.points) - 2)
+        du = self.knots[k + 1] - self.knots[k]
+        if du <= 0:
+            return self.points[k + 1].copy(), np.zeros(self.points.shape[1])
+        frac = min(max((u - self.knots[k]) / du, 0.0), 1.0)
+        dq = self.points[k + 1] - self.points[k]
+        return self.points[k] + frac * dq, dq / du * rate
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """Joint positions and velocities over time; stops (zero velocity) between segments."""
+
+    segments: tuple[_Segment, ...]
+    speed: float
+
+    @property
+    def duration(self) -> float:
+        return sum(s.duration for s in self.segments)
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.segments[0].points[0].copy()
+
+    @property
+    def end(self) -> np.ndarray:
+        return self.segments[-1].points[-1].copy()
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) at time t (clamped to [0, duration])."""
+        for seg in self.segments:
+            if t < seg.t0 + seg.duration:
+                return seg.state(t - seg.t0)
+        last = self.segments[-1]
+        return last.points[-1].copy(), np.zeros(last.points.shape[1])
+
+    def positions(self, dt: float) -> np.ndarray:
+        """Positions every ``dt`` seconds, the end included: what a controller would execute."""
+        n = max(1, math.ceil(self.duration / dt))
+        return np.array([self.sample(min(k * dt, self.duration))[0] for k in range(n + 1)])
+
+    def __add__(self, other: Trajectory) -> Trajectory:
+        shift = self.duration
+        moved = tuple(
+            _Segment(s.points, s.knots, s.t0 + shift, s.ramp, s.cruise, s.peak)
+            for s in other.segments
+        )
+        return Trajectory(self.segments + moved, self.speed)
+
+
+def time_parameterise(
+    paths: Sequence[np.ndarray],
+    vmax: Sequence[float],
+    speed: float = 1.0,
+    *,
+    ramp_time: float = 0.3,
+    stop_at_corners: bool = True,
+) -> Trajectory:
+    """A trajectory through ``paths`` with every joint within ``speed`` × its maximum speed.
+
+    Each polyline is run with one trapezoidal profile on its full-speed time (the time each
+    edge takes with its slowest joint at the limit), so no joint exceeds its limit and the
+    joints arrive together. With ``stop_at_corners`` each edge of a polyline is its own
+    segment: sparse planner paths have sharp corners, which a real arm takes at rest.
+    Dense polylines (straight Cartesian moves) should pass ``stop_at_corners=False``.
+    ``ramp_time`` is the time to reach full speed, independent of ``speed`` (a KUKA
+    override scales the whole motion).
+    """
+    if not 0 < speed <= 1:
+        raise ValueError(f"speed must be in (0, 1], got {speed}")
+    v = np.asarray(vmax, dtype=float) * speed
+    polylines: list[np.ndarray] = []
+    for path in paths:
+        pts = np.asarray(path, dtype=float)
+        if len(pts) < 2:
+            continue
+        if stop_at_corners:
+            polylines += [pts[k : k + 2] for k in range(len(pts) - 1)]
+        else:
+            polylines.append(pts)
+    segments: list[_Segment] = []
+    t0 = 0.0
+    for pts in polylines:
+        edge_t = np.max(np.abs(np.diff(pts, axis=0)) / v, axis=1)
+        knots = np.concatenate([[0.0], np.cumsum(edge_t)])
+        total = float(knots[-1])
+        if total <= 1e-12:
+            continue
+        if total >= ramp_time:  # reaches full speed: ramp up, cruise, ramp down
+            seg = _Segment(pts, knots, t0, ramp_time, total - ramp_time, 1.0)
+        else:  # short: a triangle with the same acceleration
+            peak = math.sqrt(total / ramp_time)
+            seg = _Segment(pts, knots, t0, ramp_time * peak, 0.0, peak)
+        segments.append(seg)
+        t0 += seg.duration
+    if not segments:
+        first = np.asarray(paths[0], dtype=float)[:1] if paths else np.zeros((1, len(v)))
+        pts = np.vstack([first, first])
+        segments.append(_Segment(pts, np.array([0.0, 0.0]), 0.0, 0.0, 0.0, 0.0))
+    return Trajectory(tuple(segments), speed)
+
+
+def planning_scene(
+    layout: CellLayout | None = None, *, robot: KR60 | None = None, margin: float = 0.005
+) -> CollisionScene:
+    """A fresh DIRECT world with the arm and the static cell (collision shapes only).
+
+    Every obstacle is ``margin`` larger than in the cell: the clearance planned motions keep.
+    """
+    layout = layout or load_layout()
+    c = BulletClient(connection_mode=p.DIRECT)
+    statics = build_static(c, layout, visual=False, inflate=margin)
+    handle = load_robot(c, layout, statics)
+    return CollisionScene(c, handle.body, handle.joints, handle.links, statics.bodies,
+                          home=layout.home, margin=margin)

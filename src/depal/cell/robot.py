@@ -1,0 +1,635 @@
+"""The arm's skills: approach, grasp, to the reader, transfer, release, put back.
+
+:class:`CellRobot` is what the store task's ``kr60_*`` primitives call. Each skill plans
+its free motions with OMPL in a collision scene of its own and its moves near cases as
+straight Cartesian lines, then drives the cell; every skill is a generator of simulated
+seconds (``*_steps``) so that an executive can interleave it with other work and stop it
+safely between slices.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Concatenate, ParamSpec
+
+import numpy as np
+
+from depal.cell import suction
+from depal.cell.frames import Pose, rot_z
+from depal.cell.grasps import GraspSolution, KR60GraspCheck
+from depal.cell.kinematics import KR60, TCP_FRAMES
+from depal.cell.layout import Compartment
+from depal.cell.motion import MotionReport, Steps, complete
+from depal.cell.placement import place_spots
+from depal.cell.planning import (
+    JointPlanner,
+    PlannerSettings,
+    Trajectory,
+    planning_scene,
+    time_parameterise,
+)
+from depal.cell.world import Cell, Held
+from depal.selection.cases import GraspMode
+
+__all__ = ["CellRobot"]
+
+
+_P = ParamSpec("_P")
+
+
+def _skill(
+    steps: Callable[Concatenate[CellRobot, _P], Steps],
+) -> Callable[Concatenate[CellRobot, _P], Steps]:
+    """Set the report's ``sim_s`` (the simulated time the whole skill took) and ``plan_s``.
+
+    ``plan_s`` is the wall time the skill spent working out its motion (IK, collision
+    checks, OMPL): all its computing, less simulating (driving, waiting, settling) and
+    less the time it was suspended between slices.
+    """
+
+    @functools.wraps(steps)
+    def run(self: CellRobot, *args: _P.args, **kwargs: _P.kwargs) -> Steps:
+        t0, sim_wall0 = self.cell.time, self.sim_wall
+        gen = steps(self, *args, **kwargs)
+        busy = 0.0
+        try:
+            while True:
+                start = time.perf_counter()
+                try:
+                    dt = next(gen)
+                except StopIteration as stop:
+                    report: MotionReport = stop.value
+                    break
+                finally:
+                    busy += time.perf_counter() - start
+                yield dt
+        finally:
+            gen.close()
+        report.sim_s = self.cell.time - t0
+        report.plan_s = max(0.0, busy - (self.sim_wall - sim_wall0))
+        return report
+
+    return run
+
+
+@dataclass(slots=True)
+class _Motion:
+    """The trajectory being driven and how far it got: what a safe stop brakes along."""
+
+    traj: Trajectory
+    t: float
+    physics: bool
+
+
+@dataclass(frozen=True, slots=True)
+class _Took:
+    """How the held case was taken: the way back, to put it down where it was."""
+
+    box: str
+    frame: str
+    pregrasp: Pose
+    lines: tuple[np.ndarray, ...]
+
+
+class CellRobot:
+    """The KR60's skills in a :class:`Cell`: the motions behind the ``kr60_*`` primitives.
+
+    Each skill plans in its own :class:`CollisionScene` (synced with the simulator's cases
+    before each plan), drives the result in the cell, and reports simulated and planning
+    time. Free motions run at ``speed`` × the joint limits; straight moves near cases at
+    most ``fine_speed``. Seeds: every IK restart and OMPL query draws from ``seed`` and a
+    query counter, so the same calls give the same motions.
+
+    Every skill comes twice: ``approach(...)`` does it at once and returns the report;
+    ``approach_steps(...)`` is a generator that drives in slices of at most ``slice_s``
+    simulated seconds, yielding each slice's seconds, so that an executive can share the
+    time with other primitives and stop it between slices (:meth:`stop`).
+    """
+
+    SUCTION_S = 0.3
+    """Seconds for the vacuum to build up (or vent), whatever the speed."""
+    READ_S = 1.0
+    """Seconds the reader needs once the case is in place."""
+    FRONT_INSET = 0.02
+    """How far (m) a case placed from the front goes past the opening."""
+
+    def __init__(
+        self,
+        cell: Cell,
+        *,
+        speed: float = 1.0,
+        fine_speed: float = 0.25,
+        seed: int = 0,
+        settings: PlannerSettings | None = None,
+        robot: KR60 | None = None,
+        slice_s: float = 0.5,
+    ) -> None:
+        self.cell = cell
+        self.kr60 = robot or KR60(cell.layout.urdf_path)
+        self.scene = planning_scene(cell.layout, robot=self.kr60)
+        lower, upper = self.kr60.lower.copy(), self.kr60.upper.copy()
+        for i in (3, 5):  # IK folds A4/A6 into ±π; leave room for straight moves around it
+            lower[i], upper[i] = max(lower[i], -1.5 * math.pi), min(upper[i], 1.5 * math.pi)
+        self.planner = JointPlanner(self.scene, lower, upper, settings)
+        self.grasps = KR60GraspCheck(self.kr60, self.scene, seed=seed)
+        self.speed = speed
+        self.fine_speed = min(speed, fine_speed)
+        self.seed = seed
+        self.slice_s = slice_s
+        self.sim_wall = 0.0
+        """Wall seconds spent simulating (driving, waiting, settling), for ``plan_s``."""
+        self.queries = 0
+        self.motion: _Motion | None = None
+        """The motion under way between two slices (None at rest)."""
+        self._pending: tuple[str, GraspSolution] | None = None
+        self._approached: tuple[str, GraspSolution] | None = None
+        self._took: _Took | None = None
+        self._insert: np.ndarray | None = None
+
+    def _next_seed(self) -> int:
+        self.queries += 1
+        return self.seed * 100_003 + self.queries
+
+    def _sync(self) -> None:
+        held = self.cell.held.box if self.cell.held is not None else None
+        self.scene.set_bodies(self.cell.body_specs(exclude=[held] if held else []))
+        if held is None:
+            self.scene.clear_held()
+        elif not self.scene.holding:
+            h = self.cell.held
+            assert h is not None
+            off = h.tcp_to_box
+            self.scene.set_held(self.cell.specs[held].size, TCP_FRAMES[h.mode],
+                                (off.translation, off.quaternion))
+
+    def _free(self, paths: list[np.ndarray]) -> Trajectory:
+        return time_parameterise(paths, self.kr60.vmax, self.speed)
+
+    def _fine(self, line: np.ndarray) -> Trajectory:
+        return time_parameterise([line], self.kr60.vmax, self.fine_speed, stop_at_corners=False)
+
+    # -- where time passes: every slice is yielded ---------------------------------------------
+
+    def _drive(
+        self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None
+    ) -> Iterator[float]:
+        motion = _Motion(traj, 0.0, physics)
+        self.motion = motion
+        slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
+                                       stop_at=stop_at)
+        while True:
+            start = time.perf_counter()
+            dt = next(slices, None)
+            self.sim_wall += time.perf_counter() - start
+            if dt is None:
+                break
+            motion.t += dt
+            yield dt
+        if stop_at is None or motion.t >= traj.duration - 1e-9:
+            self.motion = None  # arrived; otherwise still moving, for a brake
+        report.trajectories.append(traj)
+
+    def _wait(self, seconds: float) -> Iterator[float]:
+        """Let ``seconds`` pass with the arm still (physics on: the vacuum, the reader)."""
+        left = max(0, round(seconds / self.cell.time_step))
+        per = max(1, round(self.slice_s / self.cell.time_step))
+        while left > 0:
+            n = min(left, per)
+            t0, start = self.cell.time, time.perf_counter()
+            for _ in range(n):
+                self.cell._step()
+            left -= n
+            self.sim_wall += time.perf_counter() - start
+            yield self.cell.time - t0
+
+    def _settle(self, max_s: float) -> Iterator[float]:
+        start = time.perf_counter()
+        dt = self.cell.settle(max_s=max_s)
+        self.sim_wall += time.perf_counter() - start
+        yield dt
+
+    def _move(
+        self, report: MotionReport, q_goal: Sequence[float],
+        ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
+    ) -> Iterator[float]:
+        """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
+        self._sync()
+        plan = self.planner.plan(self.cell.arm(), q_goal, seed=self._next_seed(), ignore=ignore)
+        if not plan.ok:
+            report.fail(f"no motion: {plan.reason}")
+            return
+        traj = self._free([plan.path])
+        stop_at = None if stop_fraction is None else stop_fraction * traj.duration
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at)
+
+    # -- a safe stop ---------------------------------------------------------------------------
+
+    def stop(self) -> float:
+        """Bring the arm to rest after an interrupted skill; a held case stays held.
+
+        The arm brakes along the path it was on (see :meth:`Cell.brake`); the next skill
+        starts from where it stops. Returns the simulated seconds braking took.
+        """
+        motion, self.motion = self.motion, None
+        self._pending = None  # an interrupted approach is not an approach
+        if motion is None:
+            return 0.0
+        return self.cell.brake(motion.traj, motion.t, physics=motion.physics)
+
+    # -- moving about --------------------------------------------------------------------------
+
+    @_skill
+    def move_to_steps(self, q_goal: Sequence[float],
+                      ignore: frozenset[int] = frozenset()) -> Steps:
+        """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
+        report = MotionReport(True)
+        yield from self._move(report, q_goal, ignore)
+        return report
+
+    def move_to(self, q_goal: Sequence[float], ignore: frozenset[int] = frozenset()
+                ) -> MotionReport:
+        return complete(self.move_to_steps(q_goal, ignore))
+
+    def home_steps(self) -> Steps:
+        return self.move_to_steps(self.cell.layout.home)
+
+    def home(self) -> MotionReport:
+        return complete(self.home_steps())
+
+    # -- kr60_approach -----------------------------------------------------------------------
+
+    @_skill
+    def approach_steps(self, box_id: str, mode: GraspMode | str | None = None) -> Steps:
+        """Move to the pre-grasp of ``box_id`` and straight onto its face (vertical first)."""
+        report = MotionReport(True)
+        if self.cell.held is not None:
+            return report.fail(f"holding {self.cell.held.box}")
+        self._sync()
+        box = self.cell.box_state(box_id)
+        modes = [GraspMode(mode)] if mode is not None else list(GraspMode)
+        q_now = self.cell.arm()
+        sol = None
+        for m in modes:
+            sol = self.grasps.solve(box, m, q_ref=q_now)
+            if sol is not None:
+                break
+        if sol is None:
+            return report.fail("no reachable collision-free grasp")
+        ignore = self.scene.box_bodies([box_id])
+        yield from self._move(report, sol.q_pregrasp)
+        if not report.ok:
+            return report
+        line = self.kr60.cartesian_path(sol.q_pregrasp, sol.target.frame, sol.target.grasp)
+        if line is None or not self.scene.path_free(line, ignore=ignore):
+            return report.fail("approach line blocked")
+        self._approached = (box_id, sol)
+        yield from self._drive(report, self._fine(line), physics=False)
+        self._pending = (box_id, sol)
+        return report
+
+    def approach(self, box_id: str, mode: GraspMode | str | None = None) -> MotionReport:
+        return complete(self.approach_steps(box_id, mode))
+
+    # -- kr60_grasp --------------------------------------------------------------------------
+
+    @_skill
+    def grasp_steps(self, lift: float | None = None) -> Steps:
+        """Suction on, then lift the case clear of its neighbours (physics on), and settle.
+
+        When the lift is blocked the case stays held where it was: the caller decides
+        (:meth:`back_off` lets it go and backs away).
+        """
+        report = MotionReport(True)
+        if self._pending is None:
+            return report.fail("no approach done")
+        box_id, sol = self._pending
+        attempt = suction.grasp(self.cell, box_id, sol.target.mode)
+        if not attempt.ok:
+            return report.fail(attempt.reason or "grasp failed")
+        self._pending = None
+        yield from self._wait(self.SUCTION_S)
+        # the case starts on its support, maybe against neighbours (within the scene's
+        # margin): sliding along them while lifting is not a collision
+        self._sync()
+        q = self.cell.arm()
+        ignore = self.scene.held_contacts(q)
+        frame = sol.target.frame
+        tcp = self.kr60.fk(q, frame)
+        if sol.target.mode is GraspMode.VERTICAL:
+            rise = self._clearance(box_id) if lift is None else lift
+            options = [[tcp.translated((0, 0, rise))]]
+        else:
+            # off the support, then out of the row: its whole depth and 5 cm more, so that
+            # nothing overhanging is in the way; less when the arm cannot fold that far
+            depth = float(np.ptp(self.cell.corners(box_id) @ sol.target.approach))
+            up = np.array([0.0, 0.0, 0.015])
+            pulls = [depth + 0.05, 0.2, 0.12] if lift is None else [lift]
+            options = [[tcp.translated(up), tcp.translated(up - sol.target.approach * d)]
+                       for d in pulls]
+        lines = self._lines(q, frame, options, ignore)
+        if lines is None:
+            return report.fail("lift blocked")
+        self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
+        for line in lines:
+            yield from self._drive(report, self._fine(line), physics=True)
+        yield from self._settle(1.5)
+        return report
+
+    def grasp(self, lift: float | None = None) -> MotionReport:
+        return complete(self.grasp_steps(lift))
+
+    def _lines(
+        self, q: np.ndarray, frame: str, options: list[list[Pose]], ignore: frozenset[int]
+    ) -> list[np.ndarray] | None:
+        """The first option (a chain of straight moves) the arm can follow without collision."""
+        for goals in options:
+            lines, qa = [], q
+            for goal in goals:
+                line = self.kr60.cartesian_path(qa, frame, goal)
+                if line is None or not self.scene.path_free(line, ignore=ignore):
+                    break
+                lines.append(line)
+                qa = line[-1]
+            else:
+                return lines
+        return None
+
+    def _clearance(self, box_id: str) -> float:
+        """How far to lift: above the tops of the neighbouring cases, 5 cm at least."""
+        corners = self.cell.corners(box_id)
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        top = lo[2]
+        for other in self.cell.boxes:
+            if other == box_id:
+                continue
+            oc = self.cell.corners(other)
+            olo, ohi = oc.min(axis=0), oc.max(axis=0)
+            near = np.all(olo[:2] < hi[:2] + 0.05) and np.all(ohi[:2] > lo[:2] - 0.05)
+            if near:
+                top = max(top, float(ohi[2]))
+        return float(min(0.6, max(0.05, top - lo[2] + 0.03)))
+
+    # -- after a failed grasp: let go and back away ---------------------------------------------
+
+    @_skill
+    def back_off_steps(self) -> Steps:
+        """Suction off (if on) and straight back to the pre-grasp: after a grasp that failed.
+
+        The case stays where it is (a blocked lift has not moved it).
+        """
+        report = MotionReport(True)
+        approached, self._approached = self._approached, None
+        self._pending = None
+        self._took = None
+        if self.cell.held is not None:
+            suction.release(self.cell)
+            self.scene.clear_held()
+            yield from self._wait(self.SUCTION_S)
+        if approached is None:
+            return report
+        box_id, sol = approached
+        self._sync()
+        line = self.kr60.cartesian_path(self.cell.arm(), sol.target.frame, sol.target.pregrasp)
+        ignore = self.scene.box_bodies([box_id])
+        if line is None or not self.scene.path_free(line, ignore=ignore):
+            return report.fail("cannot back off the case")
+        yield from self._drive(report, self._fine(line), physics=False)
+        return report
+
+    def back_off(self) -> MotionReport:
+        return complete(self.back_off_steps())
+
+    # -- kr60_to_reader ----------------------------------------------------------------------
+
+    @_skill
+    def to_reader_steps(self) -> Steps:
+        """Hold the case over the reader's window, turned about z as the arm allows."""
+        report = MotionReport(True)
+        held = self.cell.held
+        if held is None:
+            return report.fail("nothing held")
+        r = self.cell.layout.reader
+        self._sync()
+        box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
+        frame = TCP_FRAMES[held.mode]
+        corners = self.cell.corners(held.box)
+        h = float(corners[:, 2].max() - corners[:, 2].min())
+        centre = np.array([r.center[0], r.center[1], r.window_z + 0.1 + h / 2])
+        q_now = self.cell.arm()
+        yaws = (0.0, math.pi / 2, -math.pi / 2, math.pi, math.pi / 4, -math.pi / 4)
+        for k, yaw in enumerate(yaws):
+            case = Pose(rot_z(yaw) @ box_now.rotation, centre)
+            tcp = case @ held.tcp_to_box.inverse()
+            for q in self._ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
+                yield from self._move(report, q)
+                if report.ok:
+                    yield from self._wait(self.READ_S)
+                    return report
+                report.ok, report.reason = True, None
+        return report.fail("reader out of reach")
+
+    def to_reader(self) -> MotionReport:
+        return complete(self.to_reader_steps())
+
+    # -- kr60_transfer -----------------------------------------------------------------------
+
+    @_skill
+    def transfer_steps(self, compartment: str, drop_at: float | None = None) -> Steps:
+        """Carry the held case into ``compartment``: a planned move, then straight in (physics on).
+
+        A vertically held case goes in from above when the compartment is open on top; a
+        horizontally held case goes in from the front, pad facing into the unit, until its
+        front face is just inside the opening. The case is turned about z by quarter turns
+        to fit and goes where there is room (:meth:`spots`: on the floor beside the cases
+        already there, else on top of one); it stops 1 cm above what it will stand on.
+
+        ``drop_at`` (a fraction of the planned move) makes the suction fail on the way: the
+        case is let go there, the arm brakes and the case falls (``report.dropped``).
+        """
+        report = MotionReport(True)
+        held = self.cell.held
+        if held is None:
+            return report.fail("nothing held")
+        comp = self.cell.compartments.get(compartment)
+        if comp is None:
+            return report.fail(f"no compartment {compartment}")
+        self._sync()
+        frame = TCP_FRAMES[held.mode]
+        size = np.array(self.cell.specs[held.box].size)
+        box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
+        q_now = self.cell.arm()
+        from_top = held.mode is GraspMode.VERTICAL and comp.open_top
+        fitted = False
+        for k, (case_rot, ext) in enumerate(self._orientations(held, box_now, comp, size)):
+            spots = self.spots(comp, ext, held.box, from_top)
+            fitted = fitted or bool(spots)
+            for s, (centre, clear_z) in enumerate(spots):
+                if from_top:
+                    rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
+                    pre_offset = np.array([0.0, 0.0, rise])
+                else:
+                    # pushed in from the front: the wrist stands only 12 cm behind the pad,
+                    # close under the shelf above
+                    pre_offset = -comp.inward * (ext[1] + 0.07)
+                place = Pose(case_rot, centre) @ held.tcp_to_box.inverse()
+                pre = place.translated(pre_offset)
+                seed = self.seed + 31 * k + 1009 * s
+                for q_place in self._ik_answers(place, frame, q_now, seed):
+                    q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
+                    if q_pre is None or self.scene.in_collision(q_pre):
+                        continue
+                    line = self.kr60.cartesian_path(q_pre, frame, place)
+                    if line is None or not self.scene.path_free(line):
+                        continue
+                    if drop_at is not None:
+                        yield from self._move(report, q_pre, stop_fraction=drop_at)
+                        if report.ok:
+                            yield from self._drop(report)
+                            return report
+                    else:
+                        yield from self._move(report, q_pre)
+                    if not report.ok:
+                        report.ok, report.reason = True, None
+                        continue
+                    yield from self._drive(report, self._fine(line), physics=True)
+                    self._insert = line
+                    return report
+        if not fitted:
+            return report.fail(f"no room for the case in {compartment}")
+        return report.fail(f"cannot place in {compartment}")
+
+    def transfer(self, compartment: str, drop_at: float | None = None) -> MotionReport:
+        return complete(self.transfer_steps(compartment, drop_at))
+
+    def _drop(self, report: MotionReport) -> Iterator[float]:
+        """The suction fails: the case falls from where it is, the arm brakes, all settles."""
+        suction.release(self.cell)
+        self.scene.clear_held()
+        self._took = None
+        self._approached = None
+        motion, self.motion = self.motion, None
+        if motion is not None:
+            start = time.perf_counter()
+            dt = self.cell.brake(motion.traj, motion.t, physics=True)
+            self.sim_wall += time.perf_counter() - start
+            yield dt
+        yield from self._settle(3.0)
+        report.dropped = True
+        report.fail("dropped in transit")
+
+    def spots(
+        self, comp: Compartment, ext: np.ndarray, held: str, from_top: bool
+    ) -> list[tuple[np.ndarray, float]]:
+        """Where in ``comp`` a case of extents ``ext`` (unit axes) can go, best first
+        (see :func:`~depal.cell.placement.place_spots`), around the cases already in it."""
+        others = [self.cell.corners(box_id) for box_id in self.cell.boxes if box_id != held]
+        return place_spots(comp, ext, others, from_top=from_top, front_inset=self.FRONT_INSET)
+
+    def _ik_answers(
+        self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
+    ) -> Iterator[np.ndarray]:
+        """Distinct collision-free 6-D IK answers for ``pose``: from the arm now, then random."""
+        seen: list[np.ndarray] = []
+        for k in range(tries):
+            q = self.kr60.ik(pose, frame, q0=q_now if k == 0 else None, axis_free=False,
+                             seed=seed + 7919 * k, restarts=8 if k == 0 else 4)
+            if q is None:
+                if k == 0:
+                    return  # not even with restarts: out of reach
+                continue
+            if any(np.allclose(q, s, atol=1e-3) for s in seen):
+                continue
+            seen.append(q)
+            if not self.scene.in_collision(q):
+                yield q
+
+    def _orientations(
+        self, held: Held, box_now: Pose, comp: Compartment, size: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Upright case rotations for the place, with the case's extents in the unit's axes."""
+        rot_c = comp.rotation
+        # the case's current yaw relative to the unit, snapped to quarter turns (upright)
+        x_axis = box_now.rotation[:, 0]
+        rel = math.atan2(float(x_axis @ rot_c[:, 1]), float(x_axis @ rot_c[:, 0]))
+        if held.mode is GraspMode.VERTICAL:
+            yaws = [rel + k * math.pi / 2 for k in (0, 1, -1, 2)]
+            snapped = [round(y / (math.pi / 2)) * (math.pi / 2) for y in yaws]
+            order = sorted(set(snapped), key=lambda y: abs(math.remainder(y - rel, 2 * math.pi)))
+        else:
+            # the pad normal (in the case frame) must point into the unit
+            n_case = box_now.rotation.T @ (box_now @ held.tcp_to_box.inverse()).rotation[:, 2]
+            ang_n = math.atan2(n_case[1], n_case[0])
+            order = [-ang_n + math.pi / 2]  # unit +y is at angle π/2 in the unit's axes
+        out = []
+        for yaw in order:
+            rot = rot_c @ rot_z(yaw)
+            ext = np.abs(rot_z(yaw)) @ size
+            out.append((rot, ext))
+        return out
+
+    # -- kr60_release ------------------------------------------------------------------------
+
+    @_skill
+    def release_steps(self) -> Steps:
+        """Suction off, let the case settle, and back out the way the case came in."""
+        report = MotionReport(True)
+        if self.cell.held is None:
+            return report.fail("nothing held")
+        suction.release(self.cell)
+        self.scene.clear_held()
+        self._took = None
+        self._approached = None
+        yield from self._wait(self.SUCTION_S)
+        yield from self._settle(1.5)
+        if self._insert is not None:
+            line, self._insert = self._insert, None
+            yield from self._drive(report, self._fine(line[::-1]), physics=False)
+        return report
+
+    def release(self) -> MotionReport:
+        return complete(self.release_steps())
+
+    # -- after a store that failed with a case held: put it back -------------------------------
+
+    @_skill
+    def put_back_steps(self) -> Steps:
+        """Put the held case down where it was taken from, and back away.
+
+        For a store that cannot go on (the reader cannot read it, it has no target, its
+        compartment is full): the way back is the lift reversed. When there is no way back
+        the case is let go where it is and the report says so.
+        """
+        report = MotionReport(True)
+        held = self.cell.held
+        if held is None:
+            return report
+        took, self._took = self._took, None
+        self._approached = None
+        self._insert = None
+        if took is not None and took.box == held.box and took.lines:
+            yield from self._move(report, took.lines[-1][-1])
+            if report.ok:
+                for line in reversed(took.lines):
+                    yield from self._drive(report, self._fine(line[::-1]), physics=True)
+                suction.release(self.cell)
+                self.scene.clear_held()
+                yield from self._wait(self.SUCTION_S)
+                yield from self._settle(1.5)
+                self._sync()
+                back = self.kr60.cartesian_path(self.cell.arm(), took.frame, took.pregrasp)
+                ignore = self.scene.box_bodies([held.box])
+                if back is not None and self.scene.path_free(back, ignore=ignore):
+                    yield from self._drive(report, self._fine(back), physics=False)
+                return report
+        suction.release(self.cell)
+        self.scene.clear_held()
+        yield from self._wait(self.SUCTION_S)
+        yield from self._settle(3.0)
+        return report.fail("no way back: the case was let go where it was")
+
+    def put_back(self) -> MotionReport:
+        return complete(self.put_back_steps())

@@ -1,0 +1,431 @@
+"""The cell's physics world in PyBullet: the cases as dynamic bodies, stepping, collapses.
+
+:class:`Cell` holds the arm (driven kinematically: its joints are set, never simulated),
+the static furniture and the cases; physics is stepped only where contacts matter
+(lifting, placing, settling), which keeps a run faster than real time. A case the
+suction holds (:mod:`depal.cell.suction`) is carried along with its pad. The poses it
+reports are the simulator's truth: for scoring and tests, never for the cell's decisions.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pybullet as p
+from pybullet_utils.bullet_client import BulletClient
+
+from depal.cell.frames import Pose
+from depal.cell.kinematics import TCP_FRAMES
+from depal.cell.layout import CellLayout, Compartment, load_layout
+from depal.cell.planning import BodySpec, Trajectory
+from depal.cell.scene import build_static, load_robot
+from depal.selection.cases import Box, GraspMode
+from depal.selection.pallet import Pallet
+
+__all__ = [
+    "BOX_DENSITY",
+    "Cell",
+    "GraspAttempt",
+    "Held",
+    "quat_matrix",
+]
+
+
+BOX_DENSITY = 200.0
+"""kg/m³ assumed for a case without a weight (a packed cardboard case)."""
+
+
+@dataclass(slots=True)
+class Held:
+    """The case on a pad: which, by which module, and where it sits relative to the pad."""
+
+    box: str
+    mode: GraspMode
+    link: str
+    """The pad link the case is fixed to."""
+    constraint: int
+    tcp_to_box: Pose
+    """The case's pose in the TCP frame, fixed at grasp time."""
+    com_offset: tuple[Any, Any]
+    """The case's pose in the pad link's centre-of-mass frame (the constraint's frame)."""
+
+
+@dataclass(frozen=True, slots=True)
+class GraspAttempt:
+    """Whether the suction holds, and why not (the pad off the face, the wrong face...)."""
+
+    ok: bool
+    reason: str | None = None
+
+
+def quat_matrix(quat: Sequence[float]) -> np.ndarray:
+    return np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+class Cell:
+    """The cell in a PyBullet world of its own: arm, static furniture, cases as dynamic bodies.
+
+    ``time`` is simulated seconds. The arm is kinematic: its joints are set, never
+    simulated, so physics is spent only on the cases. The same seed and the same calls
+    give the same world (PyBullet is deterministic; ``rng`` is the only randomness).
+    """
+
+    def __init__(
+        self,
+        layout: CellLayout | None = None,
+        *,
+        seed: int = 0,
+        gui: bool = False,
+        time_step: float = 1.0 / 240.0,
+        friction: float = 0.6,
+    ) -> None:
+        self.layout = layout or load_layout()
+        self.bc = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+        c = self.bc
+        c.setGravity(0, 0, -9.81)
+        c.setTimeStep(time_step)
+        self.time_step = time_step
+        self.friction = friction
+        self.static = build_static(c, self.layout)
+        self.robot = load_robot(c, self.layout, self.static)
+        self.joints = self.robot.joints
+        self.links = self.robot.links
+        self.rng = np.random.default_rng(seed)
+        self.time = 0.0
+        self.boxes: dict[str, int] = {}
+        self.specs: dict[str, Box] = {}
+        self.handled: set[str] = set()
+        """Cases the robot took: their moves are not collapses."""
+        self.held: Held | None = None
+        self._snapshot: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.robot_contacts = 0
+        """Physics steps in which the arm touched a case it does not hold."""
+        self._compartments = self.layout.compartments()
+        self._stepping = False
+        self._forces = [1e6] * len(self.joints)
+        self._q_cmd: list[float] = []
+        self._qd_cmd: list[float] = []
+        self.set_arm(self.layout.home)
+
+    def close(self) -> None:
+        self.bc.disconnect()
+
+    # -- cases -----------------------------------------------------------------------------
+
+    def load_pallet(self, pallet: Pallet | Iterable[Box]) -> None:
+        """Add the cases as dynamic bodies (mass from ``weight``, else 200 kg/m³)."""
+        c = self.bc
+        for box in pallet.boxes if isinstance(pallet, Pallet) else pallet:
+            half = [s / 2 for s in box.size]
+            mass = box.weight or BOX_DENSITY * box.size[0] * box.size[1] * box.size[2]
+            tint = (zlib.crc32(box.id.encode()) % 1000) / 1000.0
+            colour = (0.72 + 0.12 * tint, 0.56 + 0.1 * tint, 0.36 + 0.08 * (1 - tint), 1.0)
+            shape = c.createCollisionShape(p.GEOM_BOX, halfExtents=half)
+            vis = c.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=colour)
+            half_yaw = box.yaw / 2
+            body = int(c.createMultiBody(mass, shape, vis, list(box.center),
+                                         [0, 0, math.sin(half_yaw), math.cos(half_yaw)]))
+            c.changeDynamics(body, -1, lateralFriction=self.friction, restitution=0.0,
+                             activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
+            self.boxes[box.id] = body
+            self.specs[box.id] = box
+
+    def remove_box(self, box_id: str) -> None:
+        if self.held is not None and self.held.box == box_id:
+            self.detach()
+        self.bc.removeBody(self.boxes.pop(box_id))
+        self.specs.pop(box_id)
+        self._snapshot.pop(box_id, None)
+
+    def box_pose(self, box_id: str) -> tuple[np.ndarray, np.ndarray]:
+        pos, quat = self.bc.getBasePositionAndOrientation(self.boxes[box_id])
+        return np.array(pos), np.array(quat)
+
+    def box_state(self, box_id: str) -> Box:
+        """The case as a depal Box at its simulated pose: upright, turned by a yaw.
+
+        The case axis nearest the vertical is the Box's z: a case that fell on its side
+        is a Box with its sizes swapped. What tilt remains is dropped (:meth:`tilt` says
+        how much).
+        """
+        pos, quat = self.box_pose(box_id)
+        rot = quat_matrix(quat)
+        spec = self.specs[box_id]
+        up = int(np.argmax(np.abs(rot[2, :])))
+        size = spec.size
+        if up != 2:
+            across = (up + 1) % 3, (up + 2) % 3
+            size = (spec.size[across[0]], spec.size[across[1]], spec.size[up])
+            x_axis = rot[:, across[0]]
+        else:
+            x_axis = rot[:, 0]
+        yaw = math.atan2(x_axis[1], x_axis[0])
+        return spec.model_copy(update={"center": tuple(float(v) for v in pos), "yaw": yaw,
+                                       "size": size})
+
+    def tilt(self, box_id: str) -> float:
+        """Degrees between the vertical and the case axis nearest it (0: standing on a face)."""
+        rot = quat_matrix(self.box_pose(box_id)[1])
+        return math.degrees(math.acos(min(1.0, float(np.max(np.abs(rot[2, :]))))))
+
+    def corners(self, box_id: str) -> np.ndarray:
+        pos, quat = self.box_pose(box_id)
+        half = np.array(self.specs[box_id].size) / 2
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        return pos + (signs * half) @ quat_matrix(quat).T
+
+    def body_specs(self, exclude: Iterable[str] = ()) -> dict[str, BodySpec]:
+        """Every case's (size, position, quaternion), for a :class:`CollisionScene`."""
+        skip = set(exclude)
+        out: dict[str, BodySpec] = {}
+        for box_id in self.boxes:
+            if box_id not in skip:
+                pos, quat = self.box_pose(box_id)
+                out[box_id] = (self.specs[box_id].size, tuple(pos), tuple(quat))
+        return out
+
+    # -- settling and collapses ---------------------------------------------------------------
+
+    def step(self, seconds: float) -> None:
+        """Run physics for ``seconds`` with the arm where it is."""
+        for _ in range(max(0, round(seconds / self.time_step))):
+            self._step()
+
+    def _step(self) -> None:
+        """One physics step with the arm held exactly at its commanded joints (kinematic)."""
+        c = self.bc
+        body, joints = self.robot.body, self.joints
+        c.resetJointStatesMultiDof(body, joints, [[v] for v in self._q_cmd],
+                                   [[v] for v in self._qd_cmd])
+        c.setJointMotorControlArray(body, joints, p.POSITION_CONTROL,
+                                    targetPositions=self._q_cmd, targetVelocities=self._qd_cmd,
+                                    forces=self._forces)
+        c.stepSimulation()
+        self.time += self.time_step
+
+    def settle(
+        self, max_s: float = 3.0, min_s: float = 0.2, lin: float = 0.005, ang: float = 0.05
+    ) -> float:
+        """Step until every case is slower than ``lin`` m/s and ``ang`` rad/s; returns seconds."""
+        c = self.bc
+        t0 = self.time
+        every = max(1, round(0.05 / self.time_step))
+        while self.time - t0 < max_s:
+            for _ in range(every):
+                self._step()
+            if self.time - t0 < min_s:
+                continue
+            still = True
+            for body in self.boxes.values():
+                v, w = c.getBaseVelocity(body)
+                if np.linalg.norm(v) > lin or np.linalg.norm(w) > ang:
+                    still = False
+                    break
+            if still:
+                break
+        return self.time - t0
+
+    def snapshot(self) -> None:
+        """Remember every case's pose: the reference for :meth:`moved_boxes`."""
+        self._snapshot = {k: self.box_pose(k) for k in self.boxes}
+
+    def moved_boxes(self, pos_tol: float = 0.02, rot_tol_deg: float = 5.0) -> list[str]:
+        """Cases that moved more than 2 cm or turned more than 5° since :meth:`snapshot`,
+        without being handled: collapses (DESIGN §5 ``collapses``)."""
+        held = self.held.box if self.held is not None else None
+        out = []
+        cos_tol = math.cos(math.radians(rot_tol_deg) / 2)
+        for box_id, (pos0, quat0) in self._snapshot.items():
+            if box_id in self.handled or box_id == held or box_id not in self.boxes:
+                continue
+            pos, quat = self.box_pose(box_id)
+            dot = abs(float(np.dot(quat, quat0)))  # cos(half the rotation angle)
+            if np.linalg.norm(pos - pos0) > pos_tol or dot < cos_tol:
+                out.append(box_id)
+        return sorted(out)
+
+    # -- the arm ----------------------------------------------------------------------------
+
+    def set_arm(self, q: Sequence[float], qd: Sequence[float] | None = None) -> None:
+        """Command the joints (and put them there); physics steps keep them there."""
+        self._q_cmd = [float(v) for v in q]
+        self._qd_cmd = [0.0] * len(self.joints) if qd is None else [float(v) for v in qd]
+        self.bc.resetJointStatesMultiDof(self.robot.body, self.joints, [[v] for v in self._q_cmd],
+                                         [[v] for v in self._qd_cmd])
+        if self.held is not None and not self._stepping:
+            self._carry()
+
+    def arm(self) -> np.ndarray:
+        """The commanded configuration (the arm is kinematic: it is also the actual one)."""
+        return np.array(self._q_cmd)
+
+    def link_pose(self, link: str) -> Pose:
+        """The URDF frame of ``link`` (not its centre of mass)."""
+        ls = self.bc.getLinkState(self.robot.body, self.links[link], computeForwardKinematics=1)
+        return Pose.from_quaternion(ls[4], ls[5])
+
+    def tcp_pose(self, mode: GraspMode | str) -> Pose:
+        return self.link_pose(TCP_FRAMES[GraspMode(mode)])
+
+    def _carry(self) -> None:
+        """Put the held case where its constraint wants it (used when not stepping physics)."""
+        assert self.held is not None
+        c = self.bc
+        ls = c.getLinkState(self.robot.body, self.links[self.held.link],
+                            computeForwardKinematics=1)
+        pos, orn = c.multiplyTransforms(ls[0], ls[1], *self.held.com_offset)
+        body = self.boxes[self.held.box]
+        c.resetBasePositionAndOrientation(body, pos, orn)
+        c.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+
+    def drive(self, traj: Trajectory, *, physics: bool, kinematic_dt: float = 0.1) -> None:
+        """Move the arm along ``traj``; simulated time advances by its duration.
+
+        With ``physics`` every time step sets the joints (position and velocity) and steps
+        the world, so a held case is carried by its constraint and pushes what it meets.
+        Without, the arm jumps every ``kinematic_dt`` and a held case is carried along
+        directly: for free motions, where nothing touches.
+        """
+        for _ in self.drive_steps(traj, physics=physics, kinematic_dt=kinematic_dt):
+            pass
+
+    def drive_steps(
+        self,
+        traj: Trajectory,
+        *,
+        physics: bool,
+        kinematic_dt: float = 0.1,
+        slice_s: float = math.inf,
+        stop_at: float | None = None,
+    ) -> Iterator[float]:
+        """:meth:`drive` in slices of at most ``slice_s`` simulated seconds.
+
+        Yields the seconds each slice took, so that a caller (an executive primitive) can
+        let the same time pass on its clock, and can stop between slices: the arm is then
+        where the trajectory is at that moment, still moving (see :meth:`brake`). With
+        ``stop_at`` the drive ends at that moment of the trajectory (rounded up to a step).
+        The slices do exactly what one :meth:`drive` does.
+        """
+        dur = traj.duration
+        end_t = dur if stop_at is None else min(dur, max(0.0, stop_at))
+        c = self.bc
+        step = self.time_step if physics else kinematic_dt
+        n = max(1, math.ceil(dur / step - 1e-9))
+        n_end = n if end_t >= dur else min(n, max(1, math.ceil(end_t / step - 1e-9)))
+        per = n if math.isinf(slice_s) else max(1, round(slice_s / step))
+        k = 0
+        while k < n_end:
+            k1 = min(n_end, k + per)
+            t0 = self.time
+            if physics:
+                held_body = self.boxes[self.held.box] if self.held is not None else None
+                bodies = self._box_bodies()
+                self._stepping = True
+                try:
+                    for j in range(k + 1, k1 + 1):
+                        q, qd = traj.sample(min(j * step, dur))
+                        self._q_cmd, self._qd_cmd = q.tolist(), qd.tolist()
+                        self._step()
+                        for pt in c.getContactPoints(bodyA=self.robot.body):
+                            if pt[2] in bodies and pt[2] != held_body:
+                                self.robot_contacts += 1
+                                break
+                finally:
+                    self._stepping = False
+                if k1 == n:
+                    self._q_cmd, self._qd_cmd = traj.end.tolist(), [0.0] * len(self.joints)
+            else:
+                for j in range(k + 1, k1 + 1):
+                    self.set_arm(traj.sample(min(j * step, dur))[0])
+                if k1 == n:
+                    self.set_arm(traj.end)
+                self.time += min(k1 * step, dur) - min(k * step, dur)
+            k = k1
+            yield self.time - t0
+
+    def brake(
+        self, traj: Trajectory, t: float, *, physics: bool, ramp: float = 0.3,
+        kinematic_dt: float = 0.1,
+    ) -> float:
+        """Bring the arm, moving along ``traj`` at its moment ``t``, to rest; returns seconds.
+
+        The arm stays on the trajectory's path (which was checked free of collisions) and
+        slows down evenly over ``ramp`` seconds, the time the joints take to reach full
+        speed: a safe stop, not a jump. A held case stays held.
+        """
+        dur = traj.duration
+        _, qd0 = traj.sample(min(t, dur))
+        if t >= dur or not np.any(np.abs(qd0) > 1e-9):
+            self._qd_cmd = [0.0] * len(self.joints)
+            return 0.0
+        t_start = self.time
+
+        def warp(s: float) -> tuple[np.ndarray, np.ndarray]:
+            tau = min(dur, t + s - s * s / (2 * ramp))
+            q, qd = traj.sample(tau)
+            return q, qd * max(0.0, 1.0 - s / ramp)
+
+        step = self.time_step if physics else kinematic_dt
+        n = max(1, math.ceil(ramp / step - 1e-9))
+        if physics:
+            self._stepping = True
+            try:
+                for j in range(1, n + 1):
+                    q, qd = warp(min(j * step, ramp))
+                    self._q_cmd, self._qd_cmd = q.tolist(), qd.tolist()
+                    self._step()
+            finally:
+                self._stepping = False
+        else:
+            for j in range(1, n + 1):
+                self.set_arm(warp(min(j * step, ramp))[0])
+            self.time += ramp
+        self.set_arm(warp(ramp)[0])
+        return self.time - t_start
+
+    def _box_bodies(self) -> set[int]:
+        return set(self.boxes.values())
+
+    def detach(self) -> str | None:
+        """Remove the held case's constraint (the gripper's part of letting go is in
+        :mod:`depal.cell.suction`); returns the case, None when nothing was held."""
+        if self.held is None:
+            return None
+        self.bc.removeConstraint(self.held.constraint)
+        box_id = self.held.box
+        self.held = None
+        return box_id
+
+    # -- places -----------------------------------------------------------------------------
+
+    @property
+    def compartments(self) -> dict[str, Compartment]:
+        return self._compartments
+
+    def in_compartment(self, box_id: str, compartment: str, tol: float = 0.005) -> bool:
+        return self._compartments[compartment].contains(self.corners(box_id), tol)
+
+    def compartment_of(self, box_id: str) -> str | None:
+        corners = self.corners(box_id)
+        return next((k for k, v in self._compartments.items() if v.contains(corners)), None)
+
+    def reader_reads(self, box_id: str) -> bool:
+        """Whether the reader sees the case: its bottom face over the window, within range."""
+        r = self.layout.reader
+        corners = self.corners(box_id)
+        bottom = float(corners[:, 2].min())
+        lo, hi = r.range
+        if not lo <= bottom - r.window_z <= hi:
+            return False
+        pos, quat = self.box_pose(box_id)
+        rot = quat_matrix(quat)
+        if abs(float(rot[2, 2])) < math.cos(math.radians(30)):
+            return False  # tilted: the bottom face does not face the window
+        local = rot.T @ (np.array([r.center[0], r.center[1], pos[2]]) - pos)
+        half = np.array(self.specs[box_id].size) / 2
+        return bool(abs(local[0]) <= half[0] and abs(local[1]) <= half[1])

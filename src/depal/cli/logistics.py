@@ -1,0 +1,198 @@
+"""``depal db …`` and ``depal request``: the logistics database from the command line (§7).
+
+:func:`add_logistics_commands` adds the two commands to ``depal``'s parser and
+:data:`LOGISTICS_HANDLERS` maps them to their handlers. A refused operation prints one
+line, ``FILE: why``, and exits 1. Imports :mod:`depal.logistics` only when a command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from depal.errors import DataError
+
+if TYPE_CHECKING:
+    from depal.logistics.database import LogisticsDB
+
+__all__ = ["DEFAULT_DB", "LOGISTICS_HANDLERS", "add_logistics_commands"]
+
+DEFAULT_DB = "depal.sqlite"
+
+
+def _number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def _db_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--db", default=DEFAULT_DB, metavar="FILE", help=f"the database (default {DEFAULT_DB})"
+    )
+
+
+def add_logistics_commands(commands: Any) -> None:
+    """Add ``db`` (init, import-manifest, show) and ``request`` to ``depal``'s subparsers."""
+    db = commands.add_parser(
+        "db", help="the supermarket's database: products, manifest, requests, store log"
+    )
+    action = db.add_subparsers(dest="db_command", required=True, metavar="ACTION")
+    init = action.add_parser("init", help="create the database and load the product catalogue")
+    _db_option(init)
+    init.add_argument(
+        "--catalogue", metavar="PRODUCTS.json", help="a site's catalogue (default: depal's)"
+    )
+    manifest = action.add_parser("import-manifest", help="record the pallet's cases (B_pall)")
+    manifest.add_argument("manifest", metavar="MANIFEST.json", help="a PALLET.json")
+    _db_option(manifest)
+    manifest.add_argument(
+        "--replace", action="store_true",
+        help="replace a different recorded pallet, clearing its requests and store log",
+    )
+    show = action.add_parser("show", help="what is stored, requested and pending")
+    _db_option(show)
+    show.add_argument("--json", action="store_true", help="print the §7 JSON")
+
+    request = commands.add_parser("request", help="request a case on the recorded pallet")
+    request.add_argument("box", metavar="BOX_ID_OR_BARCODE")
+    request.add_argument(
+        "--priority", required=True, type=_number, metavar="P", help="how urgent, in [0, 1]"
+    )
+    _db_option(request)
+
+
+def _open(path: str, *, create: bool = False) -> LogisticsDB:
+    from depal.logistics.database import LogisticsDB
+
+    return LogisticsDB(path, create=create)
+
+
+def _refusals(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
+    """Turn a :class:`LogisticsError` into ``FILE: why`` on stderr and exit status 1."""
+
+    def run(args: argparse.Namespace) -> int:
+        from depal.logistics.database import LogisticsError
+
+        try:
+            return handler(args)
+        except LogisticsError as exc:
+            print(f"{args.db}: {exc}", file=sys.stderr)
+            return 1
+
+    run.__doc__ = handler.__doc__
+    return run
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    with _open(args.db, create=True) as db:
+        try:
+            loaded = db.load_catalogue(args.catalogue)
+        except DataError as exc:
+            raise DataError([f"{args.catalogue}: {p}" for p in exc.problems]) from None
+        total = db.product_count()
+    source = args.catalogue or "the default catalogue"
+    print(f"{args.db}: ready; {loaded} products loaded from {source} ({total} in all)")
+    return 0
+
+
+def _cmd_import(args: argparse.Namespace) -> int:
+    from depal.selection.pallet import load_pallet
+
+    try:
+        pallet = load_pallet(args.manifest)
+    except DataError as exc:
+        raise DataError([f"{args.manifest}: {p}" for p in exc.problems]) from None
+    with _open(args.db) as db:
+        warnings = db.import_manifest(pallet, replace=args.replace)
+        pending = len(db.pending())
+    for warning in warnings:
+        print(f"warning: {args.manifest}: {warning}", file=sys.stderr)
+    print(
+        f"{args.db}: pallet of {len(pallet.boxes)} cases from {args.manifest} recorded "
+        f"({pending} pending, {len(warnings)} without a target)"
+    )
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from htnexec.output import console, write_json
+
+    with _open(args.db) as db:
+        view = db.show()
+        run = db.run_info()
+        targets = {b.id: db.target_for(b.barcode or "") for b in _boxes(db)}
+    if args.json:
+        write_json(view, "-")
+    else:
+        _print_show(console(), args.db, view, run, targets)
+    return 0
+
+
+def _boxes(db: LogisticsDB) -> list[Any]:
+    return db.manifest().boxes if db.has_manifest() else []
+
+
+def _seconds(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1f}"
+
+
+def _print_show(
+    console: Any, path: str, view: dict[str, Any], run: dict[str, Any],
+    targets: dict[str, str | None],
+) -> None:
+    from rich.table import Table
+
+    total = len(view["stored"]) + len(view["pending"])
+    console.print(f"[bold]{path}[/]: {len(view['stored'])} of {total} cases stored")
+    if run:
+        console.print("run: " + ", ".join(f"{k} {v}" for k, v in run.items()))
+    if view["stored"]:
+        stored = Table(title="stored", title_justify="left")
+        for column in ("#", "box", "barcode", "location", "time (s)"):
+            stored.add_column(column, justify="right" if column in ("#", "time (s)") else "left")
+        for k, row in enumerate(view["stored"], 1):
+            stored.add_row(
+                str(k), row["id"], row["barcode"] or "—", row["location"], _seconds(row["time"])
+            )
+        console.print(stored)
+    if view["requests"]:
+        requests = Table(title="requests", title_justify="left")
+        for column in ("box", "priority", "made (s)", "met (s)"):
+            requests.add_column(column, justify="left" if column == "box" else "right")
+        for row in view["requests"]:
+            met = "open" if row["met"] is None else _seconds(row["met"])
+            made = "not yet seen" if row["made"] is None else _seconds(row["made"])
+            requests.add_row(row["box"], f"{row['priority']:g}", made, met)
+        console.print(requests)
+    if view["pending"]:
+        names = [f"{b}→{targets.get(b) or '?'}" for b in view["pending"]]
+        console.print(f"pending ({len(names)}): " + "  ".join(names))
+    elif total:
+        console.print("pending: none, the pallet is done")
+    else:
+        console.print("no pallet recorded")
+
+
+def _cmd_db(args: argparse.Namespace) -> int:
+    handler = {"init": _cmd_init, "import-manifest": _cmd_import, "show": _cmd_show}
+    return handler[args.db_command](args)
+
+
+def _cmd_request(args: argparse.Namespace) -> int:
+    priority = args.priority
+    with _open(args.db) as db:
+        box = db.request(args.box, priority)
+    asked = "" if box == args.box else f" (barcode {args.box})"
+    print(f"{args.db}: requested {box}{asked} with priority {priority:g}")
+    return 0
+
+
+LOGISTICS_HANDLERS: dict[str, Callable[[argparse.Namespace], int]] = {
+    "db": _refusals(_cmd_db),
+    "request": _refusals(_cmd_request),
+}
+"""``depal``'s command name → handler, for :func:`depal.cli.main`."""

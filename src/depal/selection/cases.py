@@ -1,0 +1,143 @@
+"""The cases depal reasons about and the requests for them, in the robot frame.
+
+Pydantic v2 models; :class:`Box` doubles as one entry of the PALLET.json format and its
+JSON Schema. The helpers at the end turn pydantic's errors into one line per problem
+that names the case and the field, which :mod:`depal.selection.pallet` reuses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from enum import StrEnum
+from typing import Annotated, Any
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from depal.errors import DataError
+
+__all__ = ["Box", "GraspMode", "Request", "make_requests"]
+
+Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+Priority = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+
+
+class GraspMode(StrEnum):
+    """How the gripper takes a case; the cell has one suction module for each."""
+
+    VERTICAL = "vertical"
+    """From above, on the top face."""
+    HORIZONTAL = "horizontal"
+    """From the robot's side (−x), on the front face."""
+
+
+class Box(BaseModel):
+    """One case on the pallet, in the robot frame (x towards the pallet, z up), m and kg."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    id: str = Field(min_length=1)
+    barcode: str | None = None
+    size: tuple[Length, Length, Length] = Field(description="extent along x, y, z (m)")
+    center: tuple[Coordinate, Coordinate, Coordinate] = Field(description="robot frame (m)")
+    yaw: Coordinate = Field(default=0.0, description="rotation about z (rad)")
+    weight: Length | None = Field(default=None, description="kg")
+
+
+class Request(BaseModel):
+    """A logistic request for one case: how urgent (``priority``) and when it was made."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    box: str = Field(min_length=1)
+    priority: Priority
+    arrival: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+
+
+# --- reading files ------------------------------------------------------------------------
+
+
+def _path(loc: tuple[Any, ...]) -> str:
+    """``('size', 2)`` → ``size[2]``."""
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else str(part))
+    return text
+
+
+def _describe(error: Mapping[str, Any]) -> str:
+    """A person's wording for one pydantic error, without the location."""
+    kind, ctx = error["type"], error.get("ctx") or {}
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']:g}"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']:g}"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']:g}"
+    if kind in ("float_parsing", "float_type"):
+        return "must be a number"
+    if kind == "finite_number":
+        return "must be finite"
+    if kind == "string_type":
+        return "must be a string"
+    if kind in ("too_short", "too_long"):
+        return f"must have {ctx.get('min_length', ctx.get('max_length'))} items"
+    if kind == "string_too_short":
+        return "must not be empty"
+    return str(error["msg"][0].lower() + error["msg"][1:])
+
+
+def problems_of(exc: ValidationError, data: object, collection: str, noun: str) -> list[str]:
+    """One line per error: ``box b3: size[2] must be > 0``, naming items by their id."""
+    items = data.get(collection) if isinstance(data, dict) else None
+    problems: list[str] = []
+    for error in exc.errors():
+        cause = (error.get("ctx") or {}).get("error")
+        if isinstance(cause, DataError):
+            problems += cause.problems
+            continue
+        loc = tuple(error["loc"])
+        if len(loc) >= 2 and loc[0] == collection and isinstance(loc[1], int):
+            index, rest = loc[1], loc[2:]
+            item = items[index] if isinstance(items, list) and index < len(items) else None
+            key = "id" if noun == "box" else "box"
+            name = item.get(key) if isinstance(item, dict) else None
+            subject = f"{noun} {name}" if isinstance(name, str) and name else f"{noun} #{index + 1}"
+        else:
+            subject, rest = "pallet" if noun == "box" else "requests", loc
+        if error["type"] == "missing" and rest and isinstance(rest[-1], int):
+            problems.append(f"{subject}: {_path(rest[:-1])} must have 3 items")  # x, y, z
+        elif error["type"] == "missing":
+            problems.append(f"{subject}: missing field '{_path(rest)}'")
+        elif error["type"] == "extra_forbidden":
+            problems.append(f"{subject}: unknown field '{_path(rest)}'")
+        elif rest:
+            problems.append(f"{subject}: {_path(rest)} {_describe(error)}")
+        else:
+            problems.append(f"{subject}: {_describe(error)}")
+    return problems
+
+
+def make_requests(
+    requests: Iterable[Request] | Mapping[str, float] | Iterable[tuple[str, float]],
+) -> list[Request]:
+    """Requests from models, a ``{box: priority}`` mapping or pairs; DataError if out of range."""
+    if isinstance(requests, Mapping):
+        requests = list(requests.items())
+    out: list[Request] = []
+    problems: list[str] = []
+    for item in requests:
+        if isinstance(item, Request):
+            out.append(item)
+            continue
+        box, priority = item
+        try:
+            out.append(Request(box=box, priority=priority))
+        except ValidationError as exc:
+            for error in exc.errors():
+                field = _path(tuple(error["loc"]))
+                why = "must be in [0, 1]" if field == "priority" else _describe(error)
+                problems.append(f"request {box}: {field} {priority!r} {why}")
+    if problems:
+        raise DataError(problems)
+    return out

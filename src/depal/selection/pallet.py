@@ -1,0 +1,60 @@
+"""A pallet's load: the cases on it, checked for physical plausibility when built.
+
+:class:`Pallet` is the PALLET.json format; :func:`parse_pallet` and :func:`load_pallet`
+report every problem (see :mod:`depal.selection.validation`) as one line naming the
+case and the field.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+
+from depal.errors import DataError
+from depal.selection.cases import Box, problems_of
+from depal.selection.validation import pallet_problems
+
+__all__ = ["Pallet", "load_pallet", "parse_pallet"]
+
+
+class Pallet(BaseModel):
+    """The perceived load: boxes that stand on the floor or on each other, none overlapping."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    boxes: list[Box]
+
+    @model_validator(mode="after")
+    def _physically_plausible(self) -> Pallet:
+        problems = pallet_problems(self.boxes)
+        if problems:
+            raise DataError(problems)
+        return self
+
+    def ids(self) -> list[str]:
+        return [b.id for b in self.boxes]
+
+
+def parse_pallet(data: object) -> Pallet:
+    """Build a pallet from decoded PALLET.json; raises :class:`DataError` listing every problem."""
+    try:
+        return Pallet.model_validate(data)
+    except ValidationError as exc:
+        raise DataError(problems_of(exc, data, "boxes", "box")) from None
+
+
+def load_pallet(path: str | Path) -> Pallet:
+    """Read and check a PALLET.json file; :class:`DataError` lines do not repeat the file name."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror or exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None
+    return parse_pallet(data)

@@ -1,0 +1,88 @@
+"""Physical plausibility of a pallet and of requests on it, as lists of one-line problems.
+
+A pallet is plausible when its ids are unique, no two boxes interpenetrate by more than
+1 mm along every axis, and each box stands on the floor (z = 0) or on another box's top
+(within 1 cm, footprints overlapping). The checks use the same spatial hashing as the
+dependency graph, so validating 10,000 boxes is not a quadratic job.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from depal.selection.geometry import (
+    OVERLAP_MIN,
+    STACK_GAP,
+    extents,
+    grid_pairs,
+    rectangles_penetration,
+)
+
+if TYPE_CHECKING:
+    from depal.selection.cases import Box, Request
+
+__all__ = ["pallet_problems", "request_problems", "weight_problems"]
+
+
+def pallet_problems(boxes: Sequence[Box]) -> list[str]:
+    """Every reason the boxes cannot be a real pallet, one line each (empty: plausible)."""
+    problems = [
+        f"box {box_id}: duplicate id ({count} boxes have it)"
+        for box_id, count in Counter(b.id for b in boxes).items()
+        if count > 1
+    ]
+    if not boxes:
+        return problems
+    lo, hi = extents(boxes)
+    for i in np.flatnonzero(lo[:, 2] < -STACK_GAP):
+        problems.append(f"box {boxes[i].id}: bottom at z={lo[i, 2]:.3f} m is below the floor (z=0)")
+
+    a, b = grid_pairs(lo[:, :2], hi[:, :2])
+    overlap = np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])
+    footprint = (overlap[:, 0] > OVERLAP_MIN) & (overlap[:, 1] > OVERLAP_MIN)
+
+    clash = footprint & (overlap[:, 2] > OVERLAP_MIN) & (a < b)
+    for i, j in zip(a[clash], b[clash], strict=True):
+        first, second = boxes[i], boxes[j]
+        if (first.yaw or second.yaw) and _yawed_apart(first, second):
+            continue
+        x, y, z = (1000 * (np.minimum(hi[i], hi[j]) - np.maximum(lo[i], lo[j]))).round()
+        problems.append(
+            f"box {second.id}: interpenetrates box {first.id} "
+            f"(overlap {x:.0f} x {y:.0f} x {z:.0f} mm; at most 1 mm allowed)"
+        )
+
+    supported = np.abs(lo[:, 2]) <= STACK_GAP
+    resting = footprint & (np.abs(lo[a, 2] - hi[b, 2]) <= STACK_GAP)
+    supported[a[resting]] = True
+    for i in np.flatnonzero(~supported):
+        if lo[i, 2] >= -STACK_GAP:
+            problems.append(
+                f"box {boxes[i].id}: floats: its bottom at z={lo[i, 2]:.3f} m is neither on the "
+                "floor nor within 1 cm of another box's top"
+            )
+    return problems
+
+
+def _yawed_apart(first: Box, second: Box) -> bool:
+    """Whether two boxes whose bounding boxes clash are in fact apart by the separating axes."""
+    half = [(0.5 * b.size[0], 0.5 * b.size[1]) for b in (first, second)]
+    depth = rectangles_penetration(
+        first.center[:2], half[0], first.yaw, second.center[:2], half[1], second.yaw
+    )
+    return depth <= OVERLAP_MIN
+
+
+def request_problems(box_ids: Iterable[str], requests: Iterable[Request]) -> list[str]:
+    """Requests for boxes that are not on the pallet."""
+    known = set(box_ids)
+    return [f"request {r.box}: box not on the pallet" for r in requests if r.box not in known]
+
+
+def weight_problems(w: float) -> list[str]:
+    """The mixing weight of Eq. 3 must lie in [0, 1]."""
+    return [] if 0.0 <= w <= 1.0 else [f"w: {w!r} must be in [0, 1]"]
