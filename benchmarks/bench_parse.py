@@ -14,7 +14,7 @@ dense with small schemata, comparisons, nested references and the Unicode operat
 and prints a table with seconds (best and median of the runs), lines per second and
 memory: the peak of Python allocations (tracemalloc) and the growth of the max RSS,
 each measured in a forked child so that tracing does not slow the timed runs.
-The issue's target: parse + check in at most 3 s on a 2-core machine.
+The target: parse + check in at most 3 s on a 2-core machine.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
-<!-- KUKA KR 60-3 with a two-module suction gripper, written from DESIGN.md §6.1.
-     Joint origins, axes, ranges and speeds are the KR 60-3 table; collision shapes are the
-     listed link boxes (the base box stops at z = 0.48, where link 1 starts, so that it does
+<!-- KUKA KR 60-3 with a two-module suction gripper (docs/cell.md).
+     Joint origins, axes, ranges and speeds are the KR 60-3 table; collision shapes are one
+     box per link, link 6 a cylinder (the base box stops at z = 0.48, where link 1 starts, so that it does
      not overlap link 2 at the zero pose); masses are plausible guesses (arm ~680 kg).
      Frames: flange = link_6 rotated rpy (0, 90deg, 0), z out of the tool plate.
      pad_vertical faces along flange z (down when the flange points down: grasps from above);

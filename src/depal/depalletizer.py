@@ -20,13 +20,14 @@ from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
 from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
-from depal.selection.graph import build_graph
+from depal.selection.graph import DependencyGraph, build_graph
+from depal.selection.grasping import GraspCheck
 from htnexec import Context, Executive, primitive
 
 if TYPE_CHECKING:
     from htnexec import Tree, World
 
-__all__ = ["PALLET_ENTITY", "Depalletizer", "ScheduledRequest"]
+__all__ = ["PALLET_ENTITY", "Depalletizer", "Exchange", "ScheduledRequest"]
 
 log = logging.getLogger("depal.run")
 
@@ -43,6 +44,22 @@ class ScheduledRequest:
     """A case id or a barcode, as ``depal request`` takes."""
     priority: float
 
+
+
+@dataclass(slots=True)
+class Exchange:
+    """A full trolley swapped for an empty one (or the fixed shelf emptied by staff)."""
+
+    unit: str
+    location: str
+    """The compartment found full."""
+    full_s: float
+    due_s: float
+    done_s: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return {"unit": self.unit, "location": self.location, "full_s": round(self.full_s, 3),
+                "exchanged_s": None if self.done_s is None else round(self.done_s, 3)}
 
 
 class Depalletizer:
@@ -74,6 +91,7 @@ class Depalletizer:
         requests: Sequence[ScheduledRequest] = (),
         exclude: Sequence[str] = (),
         warn: Callable[[str], Any] = log.warning,
+        exchange_time: float = 60.0,
     ) -> None:
         self.backend = backend
         self.robot = backend.robot
@@ -92,7 +110,22 @@ class Depalletizer:
         self.requested: dict[str, float] = {}
         self.selections: list[SelectionResult] = []
         self.last: SelectionResult | None = None
+        self.exchange_time = exchange_time
+        self.exchanging: dict[str, float] = {}
+        """Units being exchanged → when the empty one stands there."""
+        self.exchanges: list[Exchange] = []
+        self.no_place: dict[str, set[str]] = {}
+        """Unit → the cases that found no place in it since it was last emptied."""
+        self.emptied: dict[str, float] = {}
         self._idle = 0
+        backend.on_no_place = self._no_place
+
+    def _no_place(self, ctx: Context, box: str, location: str, why: str) -> None:
+        """A held case found no place (its location was unknown until the reader read it):
+        the location is full; the case goes back on the pallet and waits its turn."""
+        self.location_full(ctx.world, location, box, why)
+        if not ctx.world.get(box, "given_up"):
+            ctx.world.set(box, "deferred", why)
 
     # -- perception ------------------------------------------------------------------------
 
@@ -116,19 +149,102 @@ class Depalletizer:
         self.backend.stale = False
         return per
 
+    def on_pallet(self, world: World) -> list[Box]:
+        """Every perceived case not stored: G's vertices, given up or not (a case given up
+        still stands where it is and still carries what rests on it)."""
+        assert self.perception is not None
+        return [b for b in self.perception.boxes if not world.get(b.id, "stored")]
+
     def candidates(self, world: World) -> list[Box]:
         """The perceived cases Algorithm 1 may choose from (not stored, not given up)."""
-        assert self.perception is not None
-        return [b for b in self.perception.boxes
-                if not world.get(b.id, "given_up") and not world.get(b.id, "stored")]
+        return [b for b in self.on_pallet(world) if not world.get(b.id, "given_up")]
+
+    def _graspable(self, world: World, *, place: bool = True) -> GraspCheck:
+        """The KR60 grasp check, refusing the cases given up and, with ``place``, those with
+        no place now: a recognised case whose location is being exchanged or has no room
+        for it (that location is then reported full and its trolley exchanged)."""
+        check = self.check
+        check.q_ref = self.cell.arm()
+
+        def graspable(box: Box, boxes: Sequence[Box], graph: DependencyGraph) -> GraspMode | None:
+            if world.get(box.id, "given_up"):
+                return None
+            target = self.target_of(world, box.id) if place else None
+            if target is not None and self.cell.layout.unit_of(target).id in self.exchanging:
+                return None
+            mode = check(box, boxes, graph)
+            if mode is None or target is None:
+                return mode
+            why = self.robot.place_for(box, mode, target)
+            if why is None:
+                return mode
+            self.location_full(world, target, box.id, why)
+            return None
+
+        return graspable
+
+    # -- where cases go, full locations, exchanges -----------------------------------------
+
+    def target_of(self, world: World, box: str) -> str | None:
+        """The location of a recognised case (asked of the logistics side), None before."""
+        if world.has(box, "target"):
+            return str(world.get(box, "target"))
+        barcode = world.get(box, "barcode")
+        if not barcode:
+            return None
+        return self.backend.location_for(box, str(barcode))
+
+    def location_full(self, world: World, location: str, box: str, why: str) -> None:
+        """No room in ``location`` for ``box``: tell the logistics side, have the trolley
+        exchanged (staff empty the fixed shelf) after the exchange time.
+
+        A case that finds no place even in a location emptied since it last looked will
+        never fit there: it is given up instead.
+        """
+        unit = self.cell.layout.unit_of(location).id
+        now = self.cell.time
+        if box in self.no_place.get(unit, set()) and self.emptied.get(unit, -1.0) > 0:
+            world.set(box, "given_up", f"no place in {location} even when empty ({why})")
+            return
+        self.no_place.setdefault(unit, set()).add(box)
+        if unit in self.exchanging:
+            return
+        due = now + self.exchange_time
+        self.exchanging[unit] = due
+        self.exchanges.append(Exchange(unit, location, full_s=now, due_s=due))
+        self.db.notice("location_full", now, location=location, box=box, detail=why)
+
+    def exchange_due(self, now: float) -> None:
+        """Exchange every trolley whose time has come: its cases leave the cell."""
+        for unit, due in sorted(self.exchanging.items(), key=lambda kv: kv[1]):
+            if due > now + 1e-9:
+                continue
+            comps = {c for c in self.cell.compartments if c.startswith(unit + "/")}
+            for box in list(self.cell.boxes):
+                if self.cell.held is not None and self.cell.held.box == box:
+                    continue
+                stored = box in self.backend.stored or box in self.backend.stored_before
+                if stored and self.cell.compartment_of(box) in comps:
+                    self.cell.remove_box(box)
+            del self.exchanging[unit]
+            self.emptied[unit] = due
+            self.no_place.pop(unit, None)
+            for ex in self.exchanges:
+                if ex.unit == unit and ex.done_s is None:
+                    ex.done_s = due
+            self.db.notice("exchanged", due, location=unit)
+            self.backend.stale = True
+
+    def next_exchange(self) -> float | None:
+        return min(self.exchanging.values()) if self.exchanging else None
 
     def _select(self, world: World) -> SelectionResult:
-        boxes = self.candidates(world)
+        boxes = self.on_pallet(world)
         # the paper's l(b): only requests for recognised cases can steer the selection
         requests = {b.id: float(world.get(b.id, "requested")) for b in boxes
-                    if world.has(b.id, "requested") and world.get(b.id, "known")}
-        self.check.q_ref = self.cell.arm()
-        result = select(boxes, requests, self.w, self.check)
+                    if world.has(b.id, "requested") and world.get(b.id, "known")
+                    and not world.get(b.id, "given_up")}
+        result = select(boxes, requests, self.w, self._graspable(world))
         self.last = result
         return result
 
@@ -147,15 +263,28 @@ class Depalletizer:
             world = ctx.world
             yield from backend.catch_up(ctx)
             if cell.held is not None:  # a store task failed with the case in the gripper
+                put_back = cell.held.box
                 yield from backend.skill(None, robot.put_back_steps())
                 backend.stale = True
-                backend.check_collapses()
+                backend.check_collapses(put_back)
             if backend.stale or self.perception is None:
                 self.perceive(world)
             result = self._select(world)
-            if result.selected is None and not self._at_home():
-                # the arm may hide cases from the camera: look again from out of its way
-                yield from backend.skill(None, robot.home_steps())
+            while result.selected is None:
+                if not self._at_home():
+                    # the arm may hide cases from the camera: look again from out of its way
+                    yield from backend.skill(None, robot.home_steps())
+                    self.perceive(world)
+                    result = self._select(world)
+                    continue
+                due = self.next_exchange()
+                if due is None:
+                    break
+                # every case left waits for a location being exchanged: so does the arm
+                if due > ctx.now:
+                    yield due - ctx.now
+                yield from backend.catch_up(ctx)
+                self.exchange_due(ctx.now)
                 self.perceive(world)
                 result = self._select(world)
             self.selections.append(result)
@@ -164,6 +293,10 @@ class Depalletizer:
                 return
             box = result.selected
             world.set(box, "grasp_mode", str(result.grasp or GraspMode.VERTICAL))
+            target = self.target_of(world, box)
+            if target is not None:  # asked while looking for its place
+                backend.record(box).target = target
+                world.set(box, "target", target)
             tree = ctx.executive.allocate(f"store({box})")
             self.current = (box, tree)
             world.set(pallet, "current", box)
@@ -177,6 +310,10 @@ class Depalletizer:
         now = ex.clock.now()
         world = ex.world
         wake = self._requests(world, now)
+        self.exchange_due(now)
+        due = self.next_exchange()
+        if due is not None:
+            wake = due if wake is None else min(wake, due)
         arm_idle = "arm" not in ex.holders
         if self.backend.dropped is not None and arm_idle:
             self._after_drop(world)
@@ -221,32 +358,42 @@ class Depalletizer:
         where = ", ".join(f"{v:.2f}" for v in self.cell.box_pose(box)[0])
         seen = {b.id: b for b in per.boxes}
         if box not in seen:
-            world.set(box, "given_up", f"dropped in transit out of the camera's view ({where})")
+            self._for_operator(world, box, f"dropped in transit out of the camera's view ({where})")
             return
         if self.cell.tilt(box) > 10.0:  # the perceived box model is upright
-            world.set(box, "given_up", f"dropped in transit, lies tilted ({where})")
+            self._for_operator(world, box, f"dropped in transit, lies tilted ({where})")
             return
-        boxes = self.candidates(world)
-        self.check.q_ref = self.cell.arm()
-        mode = self.check(seen[box], boxes, build_graph(boxes))
+        boxes = self.on_pallet(world)
+        mode = self._graspable(world, place=False)(seen[box], boxes, build_graph(boxes))
         if mode is None:
-            world.set(box, "given_up", f"dropped in transit out of reach ({where})")
+            self._for_operator(world, box, f"dropped in transit out of reach ({where})")
         else:
             world.set(box, "grasp_mode", str(mode))
+
+    def _for_operator(self, world: World, box: str, why: str) -> None:
+        """A case the arm cannot take any more: given up, and a notice for an operator."""
+        world.set(box, "given_up", why)
+        self.db.notice("operator", self.cell.time, box=box, detail=why)
 
     def _watch_store(self, ex: Executive) -> None:
         if self.current is None:
             return
         box, tree = self.current
         world = ex.world
-        why = world.get(box, "given_up")
+        why = world.get(box, "given_up") or world.get(box, "deferred")
         if why and tree.status == "active":
             if any(n.job is not None and not n.prim.preemptible for n in tree.nodes()):
                 return  # a case in the air: after the transfer
-            ex.deallocate(tree, f"given up: {why}")
+            ex.deallocate(tree, f"given up: {why}" if world.get(box, "given_up")
+                          else f"deferred: {why}")
         if tree.status == "active":
             return
-        if not world.get(box, "stored"):
+        if world.get(box, "deferred") and not world.get(box, "given_up"):
+            # not a failure: the case goes back on the pallet (select_next puts it back)
+            # and is taken again when its location has room
+            for attr in ("deferred", "approached", "taken", "at_reader", "target", "at_target"):
+                world.unset(box, attr)
+        elif not world.get(box, "stored"):
             reason = str(why) if why else _why_failed(tree)
             self.failures[box] = reason
             world.set(box, "given_up", reason)

@@ -11,6 +11,7 @@ failed attempt, which the executive retries. Imports PyBullet, Pinocchio and OMP
 
 from __future__ import annotations
 
+import logging
 import random
 from collections.abc import Callable, Generator, Iterator
 from dataclasses import dataclass
@@ -26,6 +27,8 @@ if TYPE_CHECKING:
     from depal.logistics.database import LogisticsDB
 
 __all__ = ["BoxRecord", "KR60Backend", "MotionError", "ReaderError"]
+
+log = logging.getLogger("depal.run")
 
 
 class MotionError(DepalError):
@@ -65,7 +68,7 @@ class BoxRecord:
         return self.stored_at - self.take_started
 
     def to_json(self) -> dict[str, Any]:
-        """One ``per_box`` entry of SUMMARY.json (DESIGN §5)."""
+        """One ``per_box`` entry of SUMMARY.json (docs/run.md)."""
         cycle = self.cycle_s
         return {
             "id": self.id,
@@ -105,6 +108,7 @@ class KR60Backend:
         max_takes: int = 3,
         max_grasp_failures: int = 3,
         on_stored: Callable[[BoxRecord], Any] | None = None,
+        warn: Callable[[str], Any] = log.warning,
     ) -> None:
         if not 0.0 <= fault_drop <= 1.0:
             raise ValueError(f"fault_drop must be in [0, 1], got {fault_drop}")
@@ -116,17 +120,39 @@ class KR60Backend:
         self.max_takes = max_takes
         self.max_grasp_failures = max_grasp_failures
         self.on_stored = on_stored
+        self.warn = warn
+        self.on_no_place: Callable[[Context, str, str, str], Any] | None = None
+        """Called as (ctx, box, location, why) when a held case finds no place in its
+        location; None: the case is given up."""
         self.records: dict[str, BoxRecord] = {}
         self.stored: list[str] = []
         """Cases stored, first stored first."""
+        self.stored_before: set[str] = set()
+        """Cases a resumed run found stored already (they stand in their compartments)."""
         self.collapsed: dict[str, float] = {}
-        """Cases that moved or tipped without being handled → when it was first seen."""
+        """Cases that moved or tipped while neither held nor stored → when first seen."""
         self.stale = True
         """The cell changed since the last perception (a case left, fell or was placed)."""
         self.dropped: str | None = None
         """The case that fell in transit and has not been perceived since."""
+        self._unknown: set[str] = set()
         self.motion_plan_s = 0.0
         """Planning seconds of motions that belong to no case (going home, putting back)."""
+
+    def location_for(self, box: str, barcode: str) -> str:
+        """Where the logistics side stores the product, or the cell's exception location
+        (with a warning and a notice) for a barcode no product has."""
+        target = self.db.target_for(barcode)
+        if target is not None:
+            return target
+        fallback = self.cell.layout.exception_location
+        if box not in self._unknown:
+            self._unknown.add(box)
+            why = f"barcode {barcode} names no product: {box} goes to {fallback}"
+            self.warn(why)
+            self.db.notice("unknown_product", self.cell.time, location=fallback, box=box,
+                           detail=why)
+        return fallback
 
     def record(self, box: str) -> BoxRecord:
         rec = self.records.get(box)
@@ -158,9 +184,11 @@ class KR60Backend:
             self.record(box).plan_s += report.plan_s
         return report
 
-    def check_collapses(self) -> list[str]:
-        """Cases that moved without being handled since the last check (DESIGN §5)."""
-        moved = self.cell.moved_boxes()
+    def check_collapses(self, handled: str | None = None) -> list[str]:
+        """Cases that moved since the last check, but for the stored ones and ``handled``
+        (the case this step took, dropped, placed or put back): SUMMARY's ``collapses``."""
+        skip = [*self.stored, *self.stored_before, *([handled] if handled else [])]
+        moved = self.cell.moved_boxes(exclude=skip)
         for box in moved:
             self.collapsed.setdefault(box, self.cell.time)
         self.cell.snapshot()
@@ -176,7 +204,7 @@ class KR60Backend:
     # -- the primitives --------------------------------------------------------------------
 
     def primitives(self) -> dict[str, Callable[..., Any]]:
-        """name → primitive, as htnexec wants a backend (DESIGN §4)."""
+        """name → primitive, as htnexec wants a backend (docs/executive.md, "Backends")."""
         robot, cell = self.robot, self.cell
         stop = self.safe_stop
 
@@ -215,7 +243,7 @@ class KR60Backend:
             rec.attempts += 1
             rec.grasp = str(held_mode)
             self.stale = True
-            self.check_collapses()
+            self.check_collapses(box)
             ctx.world.set(box, "taken", True)
 
         @primitive(resources=("arm",), on_cancel=stop)
@@ -248,10 +276,10 @@ class KR60Backend:
             (box,) = ctx.args
             barcode = ctx.world.get(box, "barcode")
             yield self.NETWORK_S
-            target = self.db.target_for(str(barcode)) if barcode else None
-            if target is None:
-                raise LogisticsError(f"barcode {barcode}: no product in the catalogue, no target")
-            if target not in cell.compartments:
+            if not barcode:
+                raise LogisticsError(f"{box}: no barcode to ask for")
+            target = self.location_for(box, str(barcode))
+            if target not in cell.layout.locations():
                 raise LogisticsError(f"barcode {barcode}: target {target} is not in this cell")
             self.record(box).target = target
             ctx.world.set(box, "target", target)
@@ -273,7 +301,7 @@ class KR60Backend:
                 rec.drops += 1
                 self.stale = True
                 self.dropped = box
-                self.check_collapses()
+                self.check_collapses(box)
                 for attr in ("taken", "approached", "at_reader"):
                     ctx.world.unset(box, attr)
                 if rec.attempts >= self.max_takes:
@@ -281,10 +309,13 @@ class KR60Backend:
                 return
             if not report.ok:
                 if (report.reason or "").startswith(("no room", "cannot place")):
-                    # the compartment will not empty itself: trying again is no use
+                    # trying again is no use until the location is emptied
+                    if self.on_no_place is not None:
+                        self.on_no_place(ctx, box, target, str(report.reason))
+                        return
                     self.give_up(ctx, box, str(report.reason))
                 raise MotionError(report.reason)
-            self.check_collapses()
+            self.check_collapses(box)
             ctx.world.set(box, "at_target", True)
 
         @primitive(resources=("arm", "gripper"), on_cancel=stop)
@@ -297,7 +328,7 @@ class KR60Backend:
             if not report.ok:
                 raise MotionError(report.reason)
             self.stale = True
-            self.check_collapses()
+            self.check_collapses(box)
             ctx.world.unset(box, "taken")
             if not cell.in_compartment(box, target):
                 where = cell.compartment_of(box) or "outside every compartment"

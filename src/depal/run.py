@@ -21,12 +21,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from depal.cell.grasps import KR60GraspCheck
-from depal.cell.layout import CellLayout
+from depal.cell.layout import CellLayout, load_layout
 from depal.cell.perception import VisionSystem
+from depal.cell.placement import place_spots
 from depal.cell.planning import planning_scene
 from depal.cell.robot import CellRobot
 from depal.cell.world import Cell
-from depal.depalletizer import PALLET_ENTITY, Depalletizer, ScheduledRequest
+from depal.depalletizer import PALLET_ENTITY, Depalletizer, Exchange, ScheduledRequest
 from depal.errors import DataError, DepalError
 from depal.logistics.database import LogisticsDB
 from depal.primitives import BoxRecord, KR60Backend
@@ -71,8 +72,8 @@ class RunError(DepalError):
 def builtin_pallet(seed: int = DEFAULT_SEED, boxes: int = DEFAULT_BOXES) -> Pallet:
     """A seeded mixed pallet of ``boxes`` cases (the same seed, the same pallet).
 
-    :func:`~depal.generator.generate_pallet` fills a load volume layer by layer; the
-    first ``boxes`` cases it makes are the lowest ones, so keeping them keeps every case
+    :func:`~depal.selection.generator.generate_pallet` fills a load volume layer by layer;
+    the first ``boxes`` cases it makes are the lowest ones, so keeping them keeps every case
     supported. Barcodes are the generator's (800 + 10 digits), which depal's catalogue
     maps to the top compartments.
     """
@@ -127,11 +128,14 @@ class RunConfig:
     layout: CellLayout | None = None
     slice_s: float = 0.5
     """The longest step of a motion between two executive ticks (simulated seconds)."""
+    exchange_time: float = 60.0
+    """Simulated seconds from a location found full to its trolley exchanged (or the fixed
+    shelf emptied by staff)."""
 
 
 @dataclass(slots=True)
 class RunSummary:
-    """What a run did; :meth:`to_json` is SUMMARY.json (DESIGN §5), nothing more or less."""
+    """What a run did; :meth:`to_json` is SUMMARY.json (docs/run.md), with the collapses and exchanges listed."""
 
     boxes: int
     stored: int
@@ -147,6 +151,8 @@ class RunSummary:
     """Why the run stopped before the pallet was done (``max_stores``...), or None."""
     warnings: list[str] = field(default_factory=list)
     collapsed: list[str] = field(default_factory=list)
+    collapse_times: dict[str, float] = field(default_factory=dict)
+    exchanges: list[Exchange] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -167,6 +173,10 @@ class RunSummary:
             "sim_time_s": round(self.sim_time_s, 3),
             "wall_time_s": round(self.wall_time_s, 3),
             "collapses": self.collapses,
+            "collapsed": [{"id": box, "time_s": round(self.collapse_times.get(box, 0.0), 3)}
+                          for box in self.collapsed],
+            "exchanges": len(self.exchanges),
+            "exchange_log": [e.to_json() for e in self.exchanges],
             "per_box": [r.to_json() for r in self.per_box],
         }
 
@@ -266,7 +276,9 @@ class DepalletizingRun:
         self.pallet = Pallet.model_construct(
             boxes=[b for b in manifest.boxes if b.id not in stored_before])
 
-        cell = self.cell = Cell(cfg.layout, seed=cfg.seed, gui=cfg.gui)
+        layout = cfg.layout or load_layout()
+        self._check_catalogue(layout)
+        cell = self.cell = Cell(layout, seed=cfg.seed, gui=cfg.gui)
         cell.load_pallet(self.pallet)
         self.robot = robot = CellRobot(cell, speed=self.speed, seed=cfg.seed,
                                        slice_s=0.1 if cfg.gui else cfg.slice_s)
@@ -279,10 +291,11 @@ class DepalletizingRun:
         check = KR60GraspCheck(robot.kr60, planning_scene(cell.layout, robot=robot.kr60),
                                seed=cfg.seed)
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
-                                   on_stored=self._stored)
+                                   on_stored=self._stored, warn=self._warn)
+        self.backend.stored_before = set(self.stored_before)
         self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w,
                                  requests=cfg.requests, exclude=self.stored_before,
-                                 warn=self._warn)
+                                 warn=self._warn, exchange_time=cfg.exchange_time)
         from depal.task_files import default_tasks
 
         repo = Repository.load(cfg.tasks or default_tasks())
@@ -291,6 +304,20 @@ class DepalletizingRun:
                                    seed=cfg.seed)
         if on_event is not None:
             self.executive.subscribe(on_event)
+
+    def _check_catalogue(self, layout: CellLayout) -> None:
+        """Every location the catalogue names is a compartment the arm can fill."""
+        known, usable = layout.compartments(), layout.locations()
+        problems = []
+        for location in sorted(self.db.locations()):
+            if location not in known:
+                problems.append(f"catalogue: location {location} is no compartment of this "
+                                f"cell (one of {', '.join(known)})")
+            elif location not in usable:
+                problems.append(f"catalogue: location {location} is marked unreachable in "
+                                "the cell layout")
+        if problems:
+            raise DataError(problems)
 
     def _restore_stored(self, manifest: Pallet) -> None:
         """Cases stored before a resumed run stand in their compartments again.
@@ -311,13 +338,14 @@ class DepalletizingRun:
                 ext = np.abs(np.array([[math.cos(quarter), math.sin(quarter), 0],
                                        [math.sin(quarter), math.cos(quarter), 0],
                                        [0, 0, 1]])) @ np.array(spec.size)
-                spots = self.robot.spots(comp, ext, "", from_top=True)
+                around = [self.cell.corners(b) for b in self.cell.boxes]
+                spots = place_spots(comp, ext, around, from_top=True,
+                                    front_inset=self.robot.FRONT_INSET)
                 if spots:
                     centre = spots[0][0] - np.array([0.0, 0.0, 0.01])
                     self.cell.load_pallet([spec.model_copy(update={
                         "center": tuple(float(v) for v in centre),
                         "yaw": float(comp.yaw + quarter)})])
-                    self.cell.handled.add(box_id)
                     break
 
     def _stored(self, rec: BoxRecord) -> None:
@@ -388,6 +416,8 @@ class DepalletizingRun:
             stopped=stopped,
             warnings=list(self.warnings),
             collapsed=sorted(backend.collapsed),
+            collapse_times=dict(backend.collapsed),
+            exchanges=list(loop.exchanges),
         )
 
     def _leftovers(self, failed: set[str]) -> list[tuple[str, str]]:

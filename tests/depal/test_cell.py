@@ -70,7 +70,7 @@ def test_pick_from_the_top_and_place_into_a_trolley() -> None:
     # the case ends inside the compartment, nothing else moved, the arm touched nothing
     assert cell.in_compartment("c", "trolley4/2")
     assert cell.compartment_of("c") == "trolley4/2"
-    assert cell.moved_boxes() == []
+    assert cell.moved_boxes(exclude=["c"]) == []
     assert cell.robot_contacts == 0
     assert cell.held is None
     total = sum(s.sim_s for s in steps)
@@ -88,7 +88,7 @@ def test_horizontal_grasp_from_the_front_face() -> None:
     assert robot.grasp().ok
     assert robot.transfer("trolley1/2").ok and robot.release().ok
     assert cell.in_compartment("up", "trolley1/2")
-    assert cell.moved_boxes() == []
+    assert cell.moved_boxes(exclude=["up"]) == []
 
 
 def test_suction_needs_the_pad_on_the_right_face() -> None:
@@ -123,9 +123,8 @@ def test_collapse_is_detected_when_a_support_is_removed() -> None:
     cell.remove_box("under")  # as if it had been pulled out without lifting "over" first
     cell.settle(max_s=2.0)
     assert cell.moved_boxes() == ["over"]
-    # a handled case is not a collapse
-    cell.handled.add("over")
-    assert cell.moved_boxes() == []
+    # only what the caller names (the case it handled, the stored ones) is left out
+    assert cell.moved_boxes(exclude=["over"]) == []
 
 
 def test_same_seed_same_world() -> None:

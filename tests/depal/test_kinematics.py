@@ -1,4 +1,4 @@
-"""The KR60 model: URDF against the DESIGN's DH parameters, IK, grasp targets, grasp check."""
+"""The KR60 model: URDF against the KR 60-3's DH parameters, IK, grasp targets, grasp check."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from depal.selection.graph import build_graph
 
 from .conftest import box
 
-# DESIGN §6.1, standard DH
+# The KR 60-3's standard DH parameters (the table in docs/cell.md, "Frames")
 D = [0.815, 0.0, 0.0, 0.820, 0.0, 0.170]
 A = [0.350, 0.850, 0.145, 0.0, 0.0, 0.0]
 ALPHA = [-math.pi / 2, 0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, 0.0]

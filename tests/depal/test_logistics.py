@@ -1,4 +1,4 @@
-"""The logistics database (DESIGN §7): API, the §7 JSON, refusals, WAL and a second process."""
+"""The logistics database (docs/logistics.md): API, db show's JSON, refusals, WAL, two processes."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import pytest
 
 from depal.cli import main
 from depal.errors import DataError, DepalError
-from depal.logistics.database import LogisticsDB, LogisticsError
+from depal.logistics.database import SCHEMA_VERSION, LogisticsDB, LogisticsError
 from depal.selection.cases import Box
 from depal.selection.generator import generate_pallet
 from depal.selection.pallet import Pallet, load_pallet
@@ -313,7 +313,7 @@ def test_file_is_wal_and_resumes_from_the_db_alone(db_file: Path) -> None:
         assert db._conn.execute("PRAGMA busy_timeout").fetchone()[0] == 10000
     raw = sqlite3.connect(db_file)
     assert raw.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert raw.execute("PRAGMA user_version").fetchone()[0] == 1
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
     raw.close()
     with LogisticsDB(db_file) as db:  # a new process after a crash: everything is there
         assert db.manifest() == load_pallet(CASE2)
@@ -533,3 +533,18 @@ def test_cli_init_with_a_site_catalogue(capsys: pytest.CaptureFixture[str], tmp_
     site.write_text(json.dumps({"products": [{"barcode_prefix": "40"}]}))
     code, out, err = run_cli(capsys, "db", "init", "--db", str(path), "--catalogue", str(site))
     assert (code, err) == (1, f"{site}: product #1: missing field 'location'\n")
+
+
+def test_a_version_1_file_gains_the_notices_table(db_file: Path) -> None:
+    with LogisticsDB(db_file) as db:
+        db.record_stored("b6", "8001234567859", "trolley5/2", 5.2)
+    raw = sqlite3.connect(db_file)
+    raw.execute("DROP TABLE notices")
+    raw.execute("PRAGMA user_version = 1")
+    raw.commit()
+    raw.close()
+    with LogisticsDB(db_file) as db:
+        assert db.stored_ids() == {"b6"}
+        db.notice("location_full", 7.5, location="trolley5/2", detail="no room")
+        assert db.notices() == [{"time": 7.5, "kind": "location_full", "location": "trolley5/2",
+                                 "box": None, "detail": "no room"}]

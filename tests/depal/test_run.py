@@ -34,7 +34,7 @@ from depal.selection.pallet import Pallet
 from htnexec import EventKind
 
 SUMMARY_KEYS = ["boxes", "stored", "failed", "speed", "sim_time_s", "wall_time_s", "collapses",
-                "per_box"]
+                "collapsed", "exchanges", "exchange_log", "per_box"]
 PER_BOX_KEYS = ["id", "barcode", "target", "grasp", "recognised_by", "cycle_s", "plan_s",
                 "attempts"]
 
@@ -150,20 +150,23 @@ def test_a_case_dropped_in_transit_is_perceived_and_taken_again():
     assert dropped.drops == 1
 
 
-def test_a_case_with_no_product_is_put_back_and_reported():
+def test_a_case_with_no_product_goes_to_the_exception_location_with_a_warning():
     pallet = builtin_pallet(0, 3)
     boxes = [b.model_copy(update={"barcode": "9990000000001"}) if b.id == "b3" else b
              for b in pallet.boxes]
     warnings: list[str] = []
     with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=warnings.append) as job:
         summary = job.run()
-        # the other cases are stored; b3 was taken (vision read it) and put back down
-        assert summary.stored == 2 and not summary.ok
-        assert job.cell.held is None and job.cell.compartment_of("b3") is None
-        assert np.allclose(job.cell.box_pose("b3")[0], boxes[2].center, atol=0.02)
-    assert warnings == ["box b3: barcode 9990000000001 has no product (no target)"]
-    ((box, reason),) = summary.failed
-    assert box == "b3" and reason.startswith("ask_target(b3) failed: LogisticsError")
+        exception = job.cell.layout.exception_location
+        assert summary.ok and summary.stored == 3
+        assert job.cell.compartment_of("b3") == exception
+        notices = job.db.notices()
+    assert warnings == ["box b3: barcode 9990000000001 has no product (no target)",
+                        f"barcode 9990000000001 names no product: b3 goes to {exception}"]
+    (rec,) = [r for r in summary.per_box if r.id == "b3"]
+    assert rec.target == exception
+    assert [(n["kind"], n["box"], n["location"]) for n in notices] == [
+        ("unknown_product", "b3", exception)]
 
 
 def test_the_same_seed_gives_the_same_event_log_and_summary():

@@ -1,4 +1,4 @@
-"""h, l and s of DESIGN §6.3, computed by hand."""
+"""h, l and s (the paper's Eqs. 1-3, docs/selection.md), computed by hand."""
 
 from __future__ import annotations
 

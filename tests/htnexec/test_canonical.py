@@ -1,4 +1,4 @@
-"""The canonical printer (DESIGN.md §2): exact text, and parse(print(ast)) == ast."""
+"""The canonical printer (docs/language.md): exact text, and parse(print(ast)) == ast."""
 
 from __future__ import annotations
 

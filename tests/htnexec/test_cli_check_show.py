@@ -1,4 +1,4 @@
-"""`htnexec check` and `htnexec show` (DESIGN.md §5), driven through cli.main."""
+"""`htnexec check` and `htnexec show` (docs/language.md, docs/live.md), driven through cli.main."""
 
 from __future__ import annotations
 
@@ -153,7 +153,7 @@ def test_show_json_has_the_design_shape_exactly(capsys, tasks_dir, tmp_path):
     }
 
 
-# The paper's Fig. 3 in four worlds. The rules of §3: accomplished when the
+# The paper's Fig. 3 in four worlds. The rules (docs/executive.md): accomplished when the
 # postcondition holds (first); enabled when the parent is enabled (the root counts as
 # enabled) and the edge's precondition holds; disabled otherwise.
 WORLDS = {

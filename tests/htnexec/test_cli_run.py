@@ -23,7 +23,7 @@ def test_run_with_the_loopback_plugin_accomplishes_the_store_task(capsys):
 
 
 def test_run_with_a_module_backend_in_the_working_directory(tmp_path):
-    # The DESIGN.md §4 example, verbatim: a plain dict of functions is a backend.
+    # As docs/executive.md ("Backends") says: a plain dict of functions is a backend.
     (tmp_path / "mybackend.py").write_text(
         "def kr60_grasp(ctx):\n"
         "    (box,) = ctx.args\n"

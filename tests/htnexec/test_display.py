@@ -1,4 +1,4 @@
-"""Pictures of a tree: text, §5 JSON, Graphviz dot (Fig. 3's conventions), Mermaid."""
+"""Pictures of a tree: text, JSON, Graphviz dot (Fig. 3's conventions), Mermaid."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The executive's behaviour (DESIGN.md §3-4) on the paper's store task and small tasks."""
+"""The executive's behaviour (docs/executive.md) on the paper's store task and small tasks."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Every syntax form of DESIGN.md §2, parsed into the typed AST."""
+"""Every syntax form of the schema language (docs/language.md), parsed into the typed AST."""
 
 from __future__ import annotations
 

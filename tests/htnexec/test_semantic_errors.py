@@ -1,4 +1,4 @@
-"""Static checks of DESIGN.md §2, each reported at the right FILE:LINE:COL."""
+"""Static checks of the schema language (docs/language.md), each at the right FILE:LINE:COL."""
 
 from __future__ import annotations
 
@@ -106,7 +106,7 @@ def test_a_recursion_that_nothing_can_stop_is_a_warning():
 
 
 def test_a_guarded_recursion_is_fine():
-    # A loop that re-enables itself while work remains (DESIGN §3): the guard stops it.
+    # A loop that re-enables itself while work remains (docs/executive.md): the guard stops it.
     assert diagnostics(
         "schema(depalletize, <(store_next, true), (depalletize, not pallet.empty)>, pallet.empty).\n"
         "schema(store_next, <>, true).\n"

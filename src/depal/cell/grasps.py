@@ -117,13 +117,14 @@ class GraspSolution:
 
 
 class KR60GraspCheck:
-    """A :class:`~depal.grasping.GraspCheck` backed by the arm: geometry, then IK, then collisions.
+    """A :class:`~depal.selection.grasping.GraspCheck` backed by the arm: geometry, IK, collisions.
 
-    It first asks :func:`~depal.grasping.geometric_grasp`'s questions (never a supporting
-    box; vertical when nothing covers the top, horizontal when nothing is in front), then for
-    each allowed mode, vertical first, looks for an IK solution at the grasp and pre-grasp
-    poses whose arm collides with nothing in ``scene`` (the other boxes are copied into it;
-    the box itself may touch the pad) and whose joint move between them is clean.
+    It first asks :func:`~depal.selection.grasping.geometric_grasp`'s questions (never a
+    supporting box; vertical when nothing covers the top, horizontal when nothing is in
+    front), then for each allowed mode, vertical first, looks for an IK solution at the
+    grasp and pre-grasp poses whose arm collides with nothing in ``scene`` (the other boxes
+    are copied into it; the box itself may touch the pad) and whose joint move between them
+    is clean.
     """
 
     def __init__(

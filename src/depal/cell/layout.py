@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from depal.cell.frames import rot_z
+from depal.errors import DataError
 
 __all__ = [
     "ROBOTS_DIR",
@@ -77,6 +78,9 @@ class StorageSpec(_Spec):
     levels: list[float] = Field(min_length=1, description="shelf-surface heights above the floor")
     columns: int = Field(default=1, ge=1)
     roof: bool = False
+    unreachable: list[int] = Field(
+        default_factory=list,
+        description="compartment numbers the arm cannot fill: never used as a location")
 
 
 class ReaderSpec(_Spec):
@@ -118,7 +122,26 @@ class CellLayout(_Spec):
     storage: list[StorageSpec]
     reader: ReaderSpec
     camera: CameraSpec
+    exception_location: str = Field(
+        description="where a case goes whose barcode names no product (a reachable compartment)")
     source: Path | None = Field(default=None, exclude=True)
+
+    @model_validator(mode="after")
+    def _locations_exist(self) -> CellLayout:
+        comps = self.compartments()
+        for unit in self.storage:
+            numbers = {int(c.rpartition("/")[2]) for c in comps if c.startswith(unit.id + "/")}
+            for n in unit.unreachable:
+                if n not in numbers:
+                    raise ValueError(f"{unit.id}: unreachable compartment {n} does not exist "
+                                     f"(it has {min(numbers)}..{max(numbers)})")
+        if self.exception_location not in comps:
+            raise ValueError(f"exception_location {self.exception_location!r} is no compartment "
+                             f"of this cell (one of {', '.join(comps)})")
+        if self.exception_location not in self.locations():
+            raise ValueError(f"exception_location {self.exception_location!r} is marked "
+                             "unreachable")
+        return self
 
     @property
     def urdf_path(self) -> Path:
@@ -137,12 +160,42 @@ class CellLayout(_Spec):
                 out[comp.id] = comp
         return out
 
+    def locations(self) -> dict[str, Compartment]:
+        """The compartments cases may be stored in: all but those marked unreachable."""
+        out: dict[str, Compartment] = {}
+        for unit in self.storage:
+            skip = {f"{unit.id}/{n}" for n in unit.unreachable}
+            for comp in _unit_compartments(unit, self.floor_z):
+                if comp.id not in skip:
+                    out[comp.id] = comp
+        return out
+
+    def unit_of(self, location: str) -> StorageSpec:
+        """The trolley or shelf a compartment belongs to (a trolley is exchanged whole)."""
+        unit = location.partition("/")[0]
+        return next(s for s in self.storage if s.id == unit)
+
 
 def load_layout(path: str | Path | None = None) -> CellLayout:
-    """Read a cell layout (default ``robots/cell.json``)."""
+    """Read a cell layout (default ``robots/cell.json``); :class:`DataError` says what is wrong."""
     src = Path(path) if path is not None else ROBOTS_DIR / "cell.json"
-    data = json.loads(src.read_text(encoding="utf-8"))
-    return CellLayout.model_validate({**data, "source": src})
+    try:
+        data = json.loads(src.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DataError(f"{src}: cannot read ({exc.strerror or exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise DataError(f"{src}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{src}: a cell layout is a JSON object")
+    try:
+        return CellLayout.model_validate({**data, "source": src})
+    except ValidationError as exc:
+        problems = []
+        for error in exc.errors():
+            where = ".".join(str(part) for part in error["loc"])
+            message = str(error["msg"]).removeprefix("Value error, ")
+            problems.append(f"{src}: {where + ': ' if where else ''}{message}")
+        raise DataError(problems) from None
 
 
 @dataclass(frozen=True, slots=True)

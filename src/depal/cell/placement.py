@@ -6,13 +6,16 @@ cases around it; no simulator.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from depal.cell.frames import Pose, rot_z
 from depal.cell.layout import Compartment
+from depal.selection.cases import GraspMode
 
-__all__ = ["place_spots"]
+__all__ = ["place_spots", "upright_orientations"]
 
 
 def place_spots(
@@ -86,3 +89,32 @@ def place_spots(
         stacked.append((support, x, -y, world(x, y, support)))
     stacked.sort(key=lambda c: (round(c[0], 4), round(c[1], 4), c[2]))
     return out + [(centre, clear_z) for *_, centre in stacked[:4]]
+
+
+def upright_orientations(
+    mode: GraspMode, tcp_to_box: Pose, box_now: Pose, comp: Compartment,
+    size: np.ndarray,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Upright rotations for a case held so, placed in ``comp``, best first, each with the
+    case's extents in the unit's axes: quarter turns about z nearest its yaw now for a case
+    held from above; for one held from the side, the one that points the pad into the unit
+    (the case is pushed in through the opening)."""
+    rot_c = comp.rotation
+    # the case's current yaw relative to the unit, snapped to quarter turns (upright)
+    x_axis = box_now.rotation[:, 0]
+    rel = math.atan2(float(x_axis @ rot_c[:, 1]), float(x_axis @ rot_c[:, 0]))
+    if mode is GraspMode.VERTICAL:
+        yaws = [rel + k * math.pi / 2 for k in (0, 1, -1, 2)]
+        snapped = [round(y / (math.pi / 2)) * (math.pi / 2) for y in yaws]
+        order = sorted(set(snapped), key=lambda y: abs(math.remainder(y - rel, 2 * math.pi)))
+    else:
+        # the pad normal (in the case frame) must point into the unit
+        n_case = box_now.rotation.T @ (box_now @ tcp_to_box.inverse()).rotation[:, 2]
+        ang_n = math.atan2(n_case[1], n_case[0])
+        order = [-ang_n + math.pi / 2]  # unit +y is at angle π/2 in the unit's axes
+    out = []
+    for yaw in order:
+        rot = rot_c @ rot_z(yaw)
+        ext = np.abs(rot_z(yaw)) @ size
+        out.append((rot, ext))
+    return out

@@ -227,7 +227,7 @@ class CollisionScene:
 
 @dataclass(frozen=True, slots=True)
 class PlannerSettings:
-    """RRTConnect settings; defaults follow STACK-NOTES' measurements."""
+    """RRTConnect settings; the defaults are measured ones (docs/cell.md, "Planner settings")."""
 
     time_limit: float = 3.0
     """Seconds RRTConnect may search before giving up."""

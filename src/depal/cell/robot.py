@@ -24,7 +24,7 @@ from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.layout import Compartment
 from depal.cell.motion import MotionReport, Steps, complete
-from depal.cell.placement import place_spots
+from depal.cell.placement import place_spots, upright_orientations
 from depal.cell.planning import (
     JointPlanner,
     PlannerSettings,
@@ -32,8 +32,8 @@ from depal.cell.planning import (
     planning_scene,
     time_parameterise,
 )
-from depal.cell.world import Cell, Held
-from depal.selection.cases import GraspMode
+from depal.cell.world import Cell
+from depal.selection.cases import Box, GraspMode
 
 __all__ = ["CellRobot"]
 
@@ -458,16 +458,50 @@ class CellRobot:
         if comp is None:
             return report.fail(f"no compartment {compartment}")
         self._sync()
-        frame = TCP_FRAMES[held.mode]
         size = np.array(self.cell.specs[held.box].size)
         box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
-        q_now = self.cell.arm()
-        from_top = held.mode is GraspMode.VERTICAL and comp.open_top
+        options = self._place_options(held.mode, held.tcp_to_box, box_now, size, comp,
+                                      held.box)
         fitted = False
-        for k, (case_rot, ext) in enumerate(self._orientations(held, box_now, comp, size)):
-            spots = self.spots(comp, ext, held.box, from_top)
-            fitted = fitted or bool(spots)
+        for option in options:
+            if option is None:  # a spot exists: the case fits, the arm may not get there
+                fitted = True
+                continue
+            fitted = True
+            q_pre, line = option
+            if drop_at is not None:
+                yield from self._move(report, q_pre, stop_fraction=drop_at)
+                if report.ok:
+                    yield from self._drop(report)
+                    return report
+            else:
+                yield from self._move(report, q_pre)
+            if not report.ok:
+                report.ok, report.reason = True, None
+                continue
+            yield from self._drive(report, self._fine(line), physics=True)
+            self._insert = line
+            return report
+        if not fitted:
+            return report.fail(f"no room for the case in {compartment}")
+        return report.fail(f"cannot place in {compartment}")
+
+    def _place_options(
+        self, mode: GraspMode, tcp_to_box: Pose, box_now: Pose, size: np.ndarray,
+        comp: Compartment, box_id: str,
+    ) -> Iterator[tuple[np.ndarray, np.ndarray] | None]:
+        """Ways to put a case held so into ``comp``, best first: (pre-place configuration,
+        the straight line in). ``None`` marks each spot the case fits before its ways."""
+        frame = TCP_FRAMES[mode]
+        q_now = self.cell.arm()
+        from_top = mode is GraspMode.VERTICAL and comp.open_top
+        for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
+                                                                  size)):
+            around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
+            spots = place_spots(comp, ext, around, from_top=from_top,
+                                front_inset=self.FRONT_INSET)
             for s, (centre, clear_z) in enumerate(spots):
+                yield None
                 if from_top:
                     rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
                     pre_offset = np.array([0.0, 0.0, rise])
@@ -475,7 +509,7 @@ class CellRobot:
                     # pushed in from the front: the wrist stands only 12 cm behind the pad,
                     # close under the shelf above
                     pre_offset = -comp.inward * (ext[1] + 0.07)
-                place = Pose(case_rot, centre) @ held.tcp_to_box.inverse()
+                place = Pose(case_rot, centre) @ tcp_to_box.inverse()
                 pre = place.translated(pre_offset)
                 seed = self.seed + 31 * k + 1009 * s
                 for q_place in self._ik_answers(place, frame, q_now, seed):
@@ -485,22 +519,34 @@ class CellRobot:
                     line = self.kr60.cartesian_path(q_pre, frame, place)
                     if line is None or not self.scene.path_free(line):
                         continue
-                    if drop_at is not None:
-                        yield from self._move(report, q_pre, stop_fraction=drop_at)
-                        if report.ok:
-                            yield from self._drop(report)
-                            return report
-                    else:
-                        yield from self._move(report, q_pre)
-                    if not report.ok:
-                        report.ok, report.reason = True, None
-                        continue
-                    yield from self._drive(report, self._fine(line), physics=True)
-                    self._insert = line
-                    return report
-        if not fitted:
-            return report.fail(f"no room for the case in {compartment}")
-        return report.fail(f"cannot place in {compartment}")
+                    yield q_pre, line
+
+    def place_for(self, box: Box, mode: GraspMode | str, compartment: str) -> str | None:
+        """Before the lift: whether ``box`` (as perceived), taken in ``mode``, can be put into
+        ``compartment`` — a free spot and an arm pose to go in by. None when it can, else why.
+
+        The grasp is the one :meth:`approach` would make; the held case is not in the
+        collision scene yet, so the transfer's own checks still decide its motion.
+        """
+        comp = self.cell.compartments.get(compartment)
+        if comp is None:
+            return f"no compartment {compartment}"
+        mode = GraspMode(mode)
+        if self.cell.held is None:
+            self._sync()
+        sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
+        if sol is None:
+            return "no reachable collision-free grasp"
+        box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
+        tcp_to_box = sol.target.grasp.inverse() @ box_pose
+        fitted = False
+        for option in self._place_options(mode, tcp_to_box, box_pose, np.array(box.size), comp,
+                                          box.id):
+            if option is not None:
+                return None
+            fitted = True
+        return f"no room for the case in {compartment}" if not fitted else (
+            f"cannot place in {compartment}")
 
     def transfer(self, compartment: str, drop_at: float | None = None) -> MotionReport:
         return complete(self.transfer_steps(compartment, drop_at))
@@ -521,14 +567,6 @@ class CellRobot:
         report.dropped = True
         report.fail("dropped in transit")
 
-    def spots(
-        self, comp: Compartment, ext: np.ndarray, held: str, from_top: bool
-    ) -> list[tuple[np.ndarray, float]]:
-        """Where in ``comp`` a case of extents ``ext`` (unit axes) can go, best first
-        (see :func:`~depal.cell.placement.place_spots`), around the cases already in it."""
-        others = [self.cell.corners(box_id) for box_id in self.cell.boxes if box_id != held]
-        return place_spots(comp, ext, others, from_top=from_top, front_inset=self.FRONT_INSET)
-
     def _ik_answers(
         self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
     ) -> Iterator[np.ndarray]:
@@ -546,30 +584,6 @@ class CellRobot:
             seen.append(q)
             if not self.scene.in_collision(q):
                 yield q
-
-    def _orientations(
-        self, held: Held, box_now: Pose, comp: Compartment, size: np.ndarray
-    ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """Upright case rotations for the place, with the case's extents in the unit's axes."""
-        rot_c = comp.rotation
-        # the case's current yaw relative to the unit, snapped to quarter turns (upright)
-        x_axis = box_now.rotation[:, 0]
-        rel = math.atan2(float(x_axis @ rot_c[:, 1]), float(x_axis @ rot_c[:, 0]))
-        if held.mode is GraspMode.VERTICAL:
-            yaws = [rel + k * math.pi / 2 for k in (0, 1, -1, 2)]
-            snapped = [round(y / (math.pi / 2)) * (math.pi / 2) for y in yaws]
-            order = sorted(set(snapped), key=lambda y: abs(math.remainder(y - rel, 2 * math.pi)))
-        else:
-            # the pad normal (in the case frame) must point into the unit
-            n_case = box_now.rotation.T @ (box_now @ held.tcp_to_box.inverse()).rotation[:, 2]
-            ang_n = math.atan2(n_case[1], n_case[0])
-            order = [-ang_n + math.pi / 2]  # unit +y is at angle π/2 in the unit's axes
-        out = []
-        for yaw in order:
-            rot = rot_c @ rot_z(yaw)
-            ext = np.abs(rot_z(yaw)) @ size
-            out.append((rot, ext))
-        return out
 
     # -- kr60_release ------------------------------------------------------------------------
 

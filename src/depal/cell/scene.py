@@ -72,8 +72,8 @@ def build_static(
 ) -> StaticScene:
     """Floor, pedestal, pallet base, storage units, reader and camera as static boxes.
 
-    One body per panel: STACK-NOTES measured that compound bodies make distance queries
-    miss collisions. ``inflate`` grows every collision shape (a planning clearance).
+    One body per panel: with compound bodies, distance queries were measured to miss
+    collisions. ``inflate`` grows every collision shape (a planning clearance).
     """
     s = StaticScene()
     box = functools.partial(_static_box, visual=visual, inflate=inflate)

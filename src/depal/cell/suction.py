@@ -82,7 +82,6 @@ def grasp(cell: Cell, box_id: str, mode: GraspMode | str, *, max_gap: float = 0.
         c.setCollisionFilterPair(cell.robot.body, body, cell.links[name], -1, 0)
     tcp_to_box = tcp.inverse() @ Pose.from_quaternion(pos, quat)
     cell.held = Held(box_id, mode, PAD_LINKS[mode], cid, tcp_to_box, (rel_pos, rel_orn))
-    cell.handled.add(box_id)
     return GraspAttempt(True)
 
 

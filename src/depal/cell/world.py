@@ -99,8 +99,6 @@ class Cell:
         self.time = 0.0
         self.boxes: dict[str, int] = {}
         self.specs: dict[str, Box] = {}
-        self.handled: set[str] = set()
-        """Cases the robot took: their moves are not collapses."""
         self.held: Held | None = None
         self._snapshot: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.robot_contacts = 0
@@ -234,14 +232,20 @@ class Cell:
         """Remember every case's pose: the reference for :meth:`moved_boxes`."""
         self._snapshot = {k: self.box_pose(k) for k in self.boxes}
 
-    def moved_boxes(self, pos_tol: float = 0.02, rot_tol_deg: float = 5.0) -> list[str]:
-        """Cases that moved more than 2 cm or turned more than 5° since :meth:`snapshot`,
-        without being handled: collapses (DESIGN §5 ``collapses``)."""
+    def moved_boxes(
+        self, exclude: Iterable[str] = (), pos_tol: float = 0.02, rot_tol_deg: float = 5.0
+    ) -> list[str]:
+        """Cases that moved more than 2 cm or turned more than 5° since :meth:`snapshot`.
+
+        Whatever a case's history: only the held case and those in ``exclude`` (the
+        caller's: stored cases, the case it just handled) are left out.
+        """
         held = self.held.box if self.held is not None else None
+        skip = set(exclude)
         out = []
         cos_tol = math.cos(math.radians(rot_tol_deg) / 2)
         for box_id, (pos0, quat0) in self._snapshot.items():
-            if box_id in self.handled or box_id == held or box_id not in self.boxes:
+            if box_id in skip or box_id == held or box_id not in self.boxes:
                 continue
             pos, quat = self.box_pose(box_id)
             dot = abs(float(np.dot(quat, quat0)))  # cos(half the rotation angle)

@@ -2,7 +2,7 @@
 
 Exit status: 0 success, 1 bad data or failed work (one line per problem, never a
 traceback), 2 usage. Every command prints for a person by default; ``--json`` gives
-the stable format of DESIGN §5. Heavy imports (matplotlib) happen inside commands.
+the stable format documented in docs/. Heavy imports (matplotlib) happen inside commands.
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def _parser() -> argparse.ArgumentParser:
         "--request", action="append", default=[], type=_request, metavar="BOX_ID:PRIORITY"
     )
     select.add_argument("--w", type=float, default=0.5, help="weight of l in Eq. 3 (default 0.5)")
-    select.add_argument("--json", action="store_true", help="print the §5 JSON")
+    select.add_argument("--json", action="store_true", help="print the JSON (docs/selection.md)")
 
     schema = commands.add_parser("schema", help="print a JSON Schema")
     schema.add_argument("what", choices=["pallet", "selection"])
@@ -97,8 +97,8 @@ def _parser() -> argparse.ArgumentParser:
     priority = figure.add_parser("priority", help="h over the pallet volume (Fig. 4)")
     priority.add_argument("--out", required=True, metavar="OUT.png")
 
-    add_logistics_commands(commands)  # db, request: src/depal/logistics_cli.py
-    add_run_command(commands)  # run, the main job: src/depal/run_cli.py
+    add_logistics_commands(commands)  # db, request: src/depal/cli/logistics.py
+    add_run_command(commands)  # run, the main job: src/depal/cli/run.py
     return parser
 
 

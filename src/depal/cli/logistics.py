@@ -1,4 +1,4 @@
-"""``depal db …`` and ``depal request``: the logistics database from the command line (§7).
+"""``depal db …`` and ``depal request``: the logistics database from the command line.
 
 :func:`add_logistics_commands` adds the two commands to ``depal``'s parser and
 :data:`LOGISTICS_HANDLERS` maps them to their handlers. A refused operation prints one
@@ -55,7 +55,7 @@ def add_logistics_commands(commands: Any) -> None:
     )
     show = action.add_parser("show", help="what is stored, requested and pending")
     _db_option(show)
-    show.add_argument("--json", action="store_true", help="print the §7 JSON")
+    show.add_argument("--json", action="store_true", help="print the JSON (docs/logistics.md)")
 
     request = commands.add_parser("request", help="request a case on the recorded pallet")
     request.add_argument("box", metavar="BOX_ID_OR_BARCODE")

@@ -1,4 +1,4 @@
-"""``depal run``: the command line of the main job (DESIGN §5); the work is :mod:`depal.run`'s.
+"""``depal run``: the command line of the main job (docs/run.md); the work is :mod:`depal.run`'s.
 
 :func:`add_run_command` adds ``run`` to ``depal``'s subparsers and :data:`RUN_HANDLERS`
 maps it to its handler. It prints one line per case as it is stored and a summary table
@@ -35,7 +35,7 @@ __all__ = ["RUN_HANDLERS", "add_run_command"]
 DEFAULT_SEED = 0
 DEFAULT_BOXES = 8
 PAPER_CYCLE_S = 148.0
-"""The paper's cell at 4 % of the maximum speed: 2'28'' per box on average (§6.5)."""
+"""The paper's cell at 4 % of the maximum speed: 2'28'' per box on average, as the paper reports."""
 
 
 def positive_int(text: str) -> int:
@@ -62,6 +62,16 @@ def _fraction(low_open: bool) -> Callable[[str], float]:
         return value
 
     return parse
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
+    if not 0.0 <= value <= 86_400.0:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 86400 seconds, got {text}")
+    return value
 
 
 def add_run_command(commands: Any) -> None:
@@ -92,6 +102,9 @@ def add_run_command(commands: Any) -> None:
                      help="continue the pallet recorded in --db after a kill")
     run.add_argument("--fault-drop", type=_fraction(False), metavar="P",
                      help="chance per transfer that the case drops in transit (seeded)")
+    run.add_argument("--exchange-time", type=_seconds, metavar="SECONDS", default=60.0,
+                     help="simulated seconds from a location found full to its trolley "
+                          "exchanged for an empty one (default 60)")
     run.add_argument("--live", action="store_true", help="the executive's live tree view")
     run.add_argument("--gui", action="store_true",
                      help="PyBullet's window (needs a display), paced to real time")
@@ -135,7 +148,7 @@ def _config(args: argparse.Namespace, say: Callable[[str], None]) -> Any:
         seed=DEFAULT_SEED if args.seed is None else args.seed,
         boxes=DEFAULT_BOXES if args.boxes is None else args.boxes,
         speed=args.speed, fault_drop=args.fault_drop, db=args.db, resume=args.resume,
-        gui=gui, live=args.live,
+        gui=gui, live=args.live, exchange_time=args.exchange_time,
     )
 
 
@@ -221,7 +234,8 @@ class _Printer:
         per_min = 60.0 * s.stored / s.wall_time_s if s.wall_time_s > 0 else 0.0
         c.print(f"stored {s.stored} of {s.boxes} boxes, {len(s.failed)} not stored, "
                 f"{s.collapses} collapses" + (f" ({', '.join(s.collapsed)})" if s.collapsed
-                                              else ""), markup=False)
+                                              else "")
+                + f", {len(s.exchanges)} trolley exchanges", markup=False)
         c.print(f"simulated {s.sim_time_s:.1f} s at speed {s.speed} in {s.wall_time_s:.1f} s "
                 f"of wall time ({real:.0f}x real time, {per_min:.0f} boxes per wall minute)",
                 markup=False)

@@ -1,4 +1,4 @@
-"""The supermarket's side of the cell (DESIGN §7): products, manifest, requests, store log.
+"""The supermarket's side of the cell: products, manifest, requests, store log.
 
 :class:`LogisticsDB` is an SQLite database — a file in WAL mode, so that ``depal
 request`` in another process can add requests while a run reads and writes, or
@@ -29,7 +29,7 @@ from depal.selection.pallet import Pallet
 
 __all__ = ["SCHEMA_VERSION", "Catalogue", "LogisticsDB", "LogisticsError", "Product"]
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """``PRAGMA user_version`` of a depal database; a newer file is refused, not altered."""
 
 _SCHEMA = (
@@ -67,6 +67,14 @@ _SCHEMA = (
     """CREATE TABLE IF NOT EXISTS run (
         key TEXT PRIMARY KEY,
         value TEXT
+    )""",
+    """CREATE TABLE IF NOT EXISTS notices (
+        n INTEGER PRIMARY KEY,
+        time REAL NOT NULL,
+        kind TEXT NOT NULL,
+        location TEXT,
+        box TEXT,
+        detail TEXT NOT NULL DEFAULT ''
     )""",
 )
 
@@ -503,6 +511,37 @@ class LogisticsDB:
             if cur.rowcount:
                 self._meet(cur, box, when)
 
+    def notice(
+        self, kind: str, time: float, *, location: str | None = None, box: str | None = None,
+        detail: str = "",
+    ) -> None:
+        """Tell the logistics side something the cell cannot settle alone.
+
+        ``kind`` is ``location_full`` (a compartment has no room left: exchange the
+        trolley), ``exchanged`` (an empty trolley stands in its place again),
+        ``unknown_product`` (a barcode no product has: the case went to the exception
+        location) or ``operator`` (a case the arm cannot reach, e.g. dropped on the floor).
+        """
+        when = _seconds(time, f"notice {kind}: time")
+        with self._write() as cur:
+            cur.execute(
+                "INSERT INTO notices (time, kind, location, box, detail) VALUES (?, ?, ?, ?, ?)",
+                (when, kind, location, box, detail),
+            )
+
+    def notices(self) -> list[dict[str, Any]]:
+        """Every :meth:`notice`, oldest first."""
+        with self._read() as cur:
+            rows = cur.execute(
+                "SELECT time, kind, location, box, detail FROM notices ORDER BY n").fetchall()
+        return [{"time": t, "kind": k, "location": loc, "box": b, "detail": d}
+                for t, k, loc, b, d in rows]
+
+    def locations(self) -> set[str]:
+        """Every location the catalogue names."""
+        with self._read() as cur:
+            return {r[0] for r in cur.execute("SELECT DISTINCT location FROM products")}
+
     def stored_ids(self) -> set[str]:
         with self._read() as cur:
             return {r[0] for r in cur.execute("SELECT box FROM stored")}
@@ -527,10 +566,11 @@ class LogisticsDB:
             rows = cur.execute("SELECT key, value FROM run ORDER BY rowid").fetchall()
         return {key: json.loads(value) for key, value in rows}
 
-    # -- the §7 view -------------------------------------------------------------------------
+    # -- the db show view --------------------------------------------------------------------
 
     def show(self) -> dict[str, Any]:
-        """``depal db show --json`` (DESIGN §7): stored (first stored first), requests, pending."""
+        """``depal db show --json`` (docs/logistics.md): stored (first stored first), requests,
+        pending."""
         with self._read() as cur:
             stored = cur.execute(
                 "SELECT box, barcode, location, time FROM stored ORDER BY n"

@@ -2,7 +2,7 @@
 
 Build G over the boxes, score them (h, l, s), order by decreasing s (ties by id as
 strings) and ask the grasp check box by box until one can be taken. Pure: no
-simulator; the grasp check is pluggable (see :mod:`depal.grasping`).
+simulator; the grasp check is pluggable (see :mod:`depal.selection.grasping`).
 """
 
 from __future__ import annotations
@@ -96,7 +96,8 @@ class BoxScoreJSON(BaseModel):
 
 
 class SelectionJSON(BaseModel):
-    """The ``depal select --json`` contract (DESIGN §5); ``depal schema selection`` prints it."""
+    """The ``depal select --json`` contract (docs/selection.md); ``depal schema selection``
+    prints it."""
 
     model_config = ConfigDict(extra="forbid")
 

@@ -1,4 +1,4 @@
-"""The dependency graph G of DESIGN §6.2: which boxes must go before which.
+"""The dependency graph G of the paper's §II-C: which boxes must go before which.
 
 An edge ``(b1, b2)`` says b2 blocks b1: b2 *rests on* b1 (its bottom within 1 cm of
 b1's top, footprints overlapping) or b2 *occludes* b1 (b2 wholly in front of b1, nearer

@@ -1,9 +1,9 @@
 """Graspability: can the gripper take this box now, and how? A pluggable check.
 
 Algorithm 1 asks a :class:`GraspCheck` about boxes in score order until one answers
-with a :class:`~depal.models.GraspMode`. The default, :func:`geometric_grasp`, looks
-only at the boxes; a kinematic check (KR60 reachability, collision-free approach) has
-the same signature and can wrap it.
+with a :class:`~depal.selection.cases.GraspMode`. The default, :func:`geometric_grasp`,
+looks only at the boxes; a kinematic check (KR60 reachability, collision-free approach)
+has the same signature and can wrap it.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The scores of DESIGN §6.3: position priority h (Eq. 1), request priority l (Eq. 2), s (Eq. 3).
+"""The paper's scores: position priority h (Eq. 1), request priority l (Eq. 2), s (Eq. 3).
 
 h favours high, frontal and lateral boxes (top-to-down, sides-to-centre, front first);
 l hands a request's priority to every box that blocks the requested one; s mixes them
