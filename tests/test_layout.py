@@ -109,9 +109,10 @@ CELL_LAYERS = [
     ["kinematics", "placement"],
     ["scene"],
     ["planning"],
-    ["world", "motion"],
+    ["world", "motion", "escape"],
     ["grasps", "suction"],
-    ["perception", "robot"],
+    ["perception", "placing"],
+    ["robot"],
 ]
 
 

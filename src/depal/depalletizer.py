@@ -114,9 +114,11 @@ class Depalletizer:
         self.exchanging: dict[str, float] = {}
         """Units being exchanged → when the empty one stands there."""
         self.exchanges: list[Exchange] = []
-        self.no_place: dict[str, set[str]] = {}
-        """Unit → the cases that found no place in it since it was last emptied."""
-        self.emptied: dict[str, float] = {}
+        self.placed: dict[str, set[str]] = {}
+        """Location → the cases standing in it (stored since its unit was last emptied)."""
+        for row in db.show()["stored"]:
+            if row["id"] in self.exclude:
+                self.placed.setdefault(row["location"], set()).add(row["id"])
         self._idle = 0
         backend.on_no_place = self._no_place
 
@@ -175,10 +177,11 @@ class Depalletizer:
             mode = check(box, boxes, graph)
             if mode is None or target is None:
                 return mode
-            why = self.robot.place_for(box, mode, target)
+            why = self.robot.placing.place_for(box, mode, target)
             if why is None:
                 return mode
-            self.location_full(world, target, box.id, why)
+            if why.startswith(("no room", "cannot place")):
+                self.location_full(world, target, box.id, why)
             return None
 
         return graspable
@@ -198,15 +201,14 @@ class Depalletizer:
         """No room in ``location`` for ``box``: tell the logistics side, have the trolley
         exchanged (staff empty the fixed shelf) after the exchange time.
 
-        A case that finds no place even in a location emptied since it last looked will
-        never fit there: it is given up instead.
+        A case that finds no place in a location with nothing in it will never fit
+        there: it is given up instead.
         """
         unit = self.cell.layout.unit_of(location).id
         now = self.cell.time
-        if box in self.no_place.get(unit, set()) and self.emptied.get(unit, -1.0) > 0:
-            world.set(box, "given_up", f"no place in {location} even when empty ({why})")
+        if not self.placed.get(location):
+            world.set(box, "given_up", f"does not fit in {location}, even empty ({why})")
             return
-        self.no_place.setdefault(unit, set()).add(box)
         if unit in self.exchanging:
             return
         due = now + self.exchange_time
@@ -227,8 +229,8 @@ class Depalletizer:
                 if stored and self.cell.compartment_of(box) in comps:
                     self.cell.remove_box(box)
             del self.exchanging[unit]
-            self.emptied[unit] = due
-            self.no_place.pop(unit, None)
+            for comp in comps:
+                self.placed.pop(comp, None)
             for ex in self.exchanges:
                 if ex.unit == unit and ex.done_s is None:
                     ex.done_s = due
@@ -393,7 +395,9 @@ class Depalletizer:
             # and is taken again when its location has room
             for attr in ("deferred", "approached", "taken", "at_reader", "target", "at_target"):
                 world.unset(box, attr)
-        elif not world.get(box, "stored"):
+        elif world.get(box, "stored"):
+            self.placed.setdefault(str(world.get(box, "target")), set()).add(box)
+        else:
             reason = str(why) if why else _why_failed(tree)
             self.failures[box] = reason
             world.set(box, "given_up", reason)

@@ -24,6 +24,7 @@ from depal.cell.grasps import KR60GraspCheck
 from depal.cell.layout import CellLayout, load_layout
 from depal.cell.perception import VisionSystem
 from depal.cell.placement import place_spots
+from depal.cell.placing import FRONT_INSET
 from depal.cell.planning import planning_scene
 from depal.cell.robot import CellRobot
 from depal.cell.world import Cell
@@ -135,7 +136,7 @@ class RunConfig:
 
 @dataclass(slots=True)
 class RunSummary:
-    """What a run did; :meth:`to_json` is SUMMARY.json (docs/run.md), with the collapses and exchanges listed."""
+    """What a run did; :meth:`to_json` is SUMMARY.json (docs/run.md)."""
 
     boxes: int
     stored: int
@@ -282,6 +283,13 @@ class DepalletizingRun:
         cell.load_pallet(self.pallet)
         self.robot = robot = CellRobot(cell, speed=self.speed, seed=cfg.seed,
                                        slice_s=0.1 if cfg.gui else cfg.slice_s)
+        unreachable = [loc for loc in layout.locations() if not robot.placing.can_reach(loc)]
+        if unreachable:
+            cell.close()
+            raise DataError([
+                f"{layout.source or 'cell layout'}: {loc} is out of the arm's reach; mark it "
+                f"unreachable in its unit (\"unreachable\": [{loc.rpartition('/')[2]}])"
+                for loc in unreachable])
         self._restore_stored(manifest)
         cell.settle()
         cell.time = self.start_time  # the pallet arrives at rest; the run's clock starts
@@ -340,7 +348,7 @@ class DepalletizingRun:
                                        [0, 0, 1]])) @ np.array(spec.size)
                 around = [self.cell.corners(b) for b in self.cell.boxes]
                 spots = place_spots(comp, ext, around, from_top=True,
-                                    front_inset=self.robot.FRONT_INSET)
+                                    front_inset=FRONT_INSET)
                 if spots:
                     centre = spots[0][0] - np.array([0.0, 0.0, 0.01])
                     self.cell.load_pallet([spec.model_copy(update={
@@ -428,11 +436,18 @@ class DepalletizingRun:
         last = self.loop.last
         checked = {s.id: s for s in last.boxes} if last is not None else {}
         out = []
+        world = self.executive.world
         for b in self.pallet.boxes:
             if b.id in stored or b.id in failed:
                 continue
-            if b.id not in seen:
+            given_up = world.get(b.id, "given_up")
+            if given_up:
+                reason = str(given_up)
+            elif b.id not in seen:
                 reason = "not seen by the camera"
+            elif last is not None and last.graph is not None and b.id in last.graph.index and (
+                    on := last.graph.resting_on(b.id)):
+                reason = f"carries {', '.join(on)}: never lifted"
             elif b.id in checked and checked[b.id].graspable is False:
                 reason = "no reachable collision-free grasp"
             else:

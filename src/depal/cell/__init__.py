@@ -3,9 +3,10 @@
 The modules import one way, each only from those before it:
 ``frames`` (poses) → ``layout`` (the cell file) → ``kinematics`` (Pinocchio) and
 ``placement`` (free spots in a compartment) → ``scene`` (static PyBullet bodies) →
-``planning`` (OMPL, time parameterisation) → ``world`` (the physics world) and ``motion``
-(what a skill reports) → ``grasps`` (grasp targets and checks) and ``suction`` →
-``perception`` (camera and vision) and ``robot`` (the arm's skills).
+``planning`` (OMPL, time parameterisation) → ``world`` (the physics world), ``motion``
+(what a skill reports) and ``escape`` (out of a collision) → ``grasps`` (grasp targets and
+checks) and ``suction`` → ``perception`` (camera and vision) and ``placing`` (where and
+how a case goes into a compartment) → ``robot`` (the arm's skills).
 
 The names most used are importable from here (``from depal.cell import Cell, CellRobot``);
 each is loaded on first use, so ``import depal.cell`` alone costs nothing.

@@ -179,6 +179,24 @@ class CollisionScene:
                     return True
         return False
 
+    def penetration(self, q: Sequence[float], ignore: frozenset[int] = frozenset()) -> float:
+        """How deep (m, summed over contacts) the arm and the held case are in what
+        :meth:`in_collision` counts: 0 exactly when ``q`` is free. What an escape lowers."""
+        c = self.client
+        self.set_configuration(q)
+        c.performCollisionDetection()
+        robot, held = self.robot, self._held
+        depth = 0.0
+        for pt in c.getContactPoints(bodyA=robot):
+            if pt[8] < 0.0 and pt[2] not in ignore and (
+                    pt[2] != held or pt[3] not in self.gripper_links):
+                depth -= pt[8]
+        if held is not None:
+            for pt in c.getContactPoints(bodyA=held):
+                if pt[2] != robot and pt[2] not in ignore and pt[8] < 0.0:
+                    depth -= pt[8]
+        return depth
+
     def held_contacts(self, q: Sequence[float]) -> frozenset[int]:
         """Bodies the held case overlaps at ``q``: at a grasp, its support and neighbours."""
         if self._held is None:

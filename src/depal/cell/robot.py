@@ -19,12 +19,12 @@ from typing import Concatenate, ParamSpec
 import numpy as np
 
 from depal.cell import suction
+from depal.cell.escape import escape_path
 from depal.cell.frames import Pose, rot_z
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
-from depal.cell.layout import Compartment
 from depal.cell.motion import MotionReport, Steps, complete
-from depal.cell.placement import place_spots, upright_orientations
+from depal.cell.placing import PlacePlanner
 from depal.cell.planning import (
     JointPlanner,
     PlannerSettings,
@@ -33,7 +33,7 @@ from depal.cell.planning import (
     time_parameterise,
 )
 from depal.cell.world import Cell
-from depal.selection.cases import Box, GraspMode
+from depal.selection.cases import GraspMode
 
 __all__ = ["CellRobot"]
 
@@ -114,8 +114,6 @@ class CellRobot:
     """Seconds for the vacuum to build up (or vent), whatever the speed."""
     READ_S = 1.0
     """Seconds the reader needs once the case is in place."""
-    FRONT_INSET = 0.02
-    """How far (m) a case placed from the front goes past the opening."""
 
     def __init__(
         self,
@@ -136,6 +134,8 @@ class CellRobot:
             lower[i], upper[i] = max(lower[i], -1.5 * math.pi), min(upper[i], 1.5 * math.pi)
         self.planner = JointPlanner(self.scene, lower, upper, settings)
         self.grasps = KR60GraspCheck(self.kr60, self.scene, seed=seed)
+        self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, seed=seed,
+                                    sync=self._sync)
         self.speed = speed
         self.fine_speed = min(speed, fine_speed)
         self.seed = seed
@@ -149,6 +149,10 @@ class CellRobot:
         self._approached: tuple[str, GraspSolution] | None = None
         self._took: _Took | None = None
         self._insert: np.ndarray | None = None
+        self._last_line: np.ndarray | None = None
+        """The last straight move driven (joint polyline): the way back out of a collision."""
+        self.escapes = 0
+        """How often the arm had to escape from a collision."""
 
     def _next_seed(self) -> int:
         self.queries += 1
@@ -216,8 +220,15 @@ class CellRobot:
         self, report: MotionReport, q_goal: Sequence[float],
         ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
     ) -> Iterator[float]:
-        """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
+        """Plan from the arm's configuration to ``q_goal`` and drive there (no physics).
+
+        An arm that starts in collision (a back-off that could not be made, a case that
+        moved against it) first escapes (:meth:`_escape`)."""
         self._sync()
+        if self.scene.in_collision(self.cell.arm(), ignore):
+            yield from self._escape(report, ignore)
+            if not report.ok:
+                return
         plan = self.planner.plan(self.cell.arm(), q_goal, seed=self._next_seed(), ignore=ignore)
         if not plan.ok:
             report.fail(f"no motion: {plan.reason}")
@@ -225,6 +236,25 @@ class CellRobot:
         traj = self._free([plan.path])
         stop_at = None if stop_fraction is None else stop_fraction * traj.duration
         yield from self._drive(report, traj, physics=False, stop_at=stop_at)
+
+    def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
+                ) -> Iterator[float]:
+        """Out of a collision along :func:`~depal.cell.escape.escape_path` (slowly, physics
+        on); nothing to do when the arm is free."""
+        q = self.cell.arm()
+        if self.scene.penetration(q, ignore) == 0.0:
+            return
+        last = self._last_line
+        back = last if last is not None and np.allclose(last[-1], q, atol=1e-6) else None
+        path = escape_path(self.scene, q, self.kr60.lower, self.kr60.upper, back, ignore)
+        if path is None:
+            report.fail("stuck in collision: no escape lowers the penetration")
+            return
+        self.escapes += 1
+        self._last_line = None
+        if len(path) > 1:
+            yield from self._drive(report, self._fine(path), physics=True)
+        self._sync()
 
     # -- a safe stop ---------------------------------------------------------------------------
 
@@ -288,6 +318,7 @@ class CellRobot:
             return report.fail("approach line blocked")
         self._approached = (box_id, sol)
         yield from self._drive(report, self._fine(line), physics=False)
+        self._last_line = line
         self._pending = (box_id, sol)
         return report
 
@@ -320,16 +351,26 @@ class CellRobot:
         frame = sol.target.frame
         tcp = self.kr60.fk(q, frame)
         if sol.target.mode is GraspMode.VERTICAL:
+            # a straight rise cannot hit a case standing beside this one, however close:
+            # only the scene's safety margin would say so
+            ignore = ignore | self.scene.box_bodies(self._beside(box_id))
             rise = self._clearance(box_id) if lift is None else lift
-            options = [[tcp.translated((0, 0, rise))]]
+            # clear of the neighbours' tops; less where the arm cannot rise that far (the
+            # free motion that follows keeps clear of them anyway)
+            rises = [rise] + [r for r in (0.15, 0.05) if r < rise] if lift is None else [rise]
+            options = [[tcp.translated((0, 0, r))] for r in rises]
         else:
             # off the support, then out of the row: its whole depth and 5 cm more, so that
             # nothing overhanging is in the way; less when the arm cannot fold that far
             depth = float(np.ptp(self.cell.corners(box_id) @ sol.target.approach))
             up = np.array([0.0, 0.0, 0.015])
             pulls = [depth + 0.05, 0.2, 0.12] if lift is None else [lift]
+            # out of the row, then up where that is free: a case pulled from under an
+            # overhang leaves the arm folded low, where free paths are hard to find
+            rises = (0.25, 0.1, 0.0) if lift is None else (0.0,)
             options = [[tcp.translated(up), tcp.translated(up - sol.target.approach * d)]
-                       for d in pulls]
+                       + ([tcp.translated(up - sol.target.approach * d + (0, 0, r))] if r else [])
+                       for d in pulls for r in rises]
         lines = self._lines(q, frame, options, ignore)
         if lines is None:
             return report.fail("lift blocked")
@@ -357,6 +398,21 @@ class CellRobot:
             else:
                 return lines
         return None
+
+    def _beside(self, box_id: str, overlap: float = 0.01) -> list[str]:
+        """The cases whose footprints overlap this one's by less than ``overlap`` (m) in x
+        or y: side by side, so a vertical move of it passes them."""
+        corners = self.cell.corners(box_id)
+        lo, hi = corners.min(axis=0)[:2], corners.max(axis=0)[:2]
+        out = []
+        for other in self.cell.boxes:
+            if other == box_id:
+                continue
+            oc = self.cell.corners(other)
+            olo, ohi = oc.min(axis=0)[:2], oc.max(axis=0)[:2]
+            if np.any(np.minimum(hi, ohi) - np.maximum(lo, olo) < overlap):
+                out.append(other)
+        return out
 
     def _clearance(self, box_id: str) -> float:
         """How far to lift: above the tops of the neighbouring cases, 5 cm at least."""
@@ -396,8 +452,11 @@ class CellRobot:
         line = self.kr60.cartesian_path(self.cell.arm(), sol.target.frame, sol.target.pregrasp)
         ignore = self.scene.box_bodies([box_id])
         if line is None or not self.scene.path_free(line, ignore=ignore):
-            return report.fail("cannot back off the case")
+            # no straight way back (the case moved, the arm is against it): escape
+            yield from self._escape(report)
+            return report
         yield from self._drive(report, self._fine(line), physics=False)
+        self._last_line = None
         return report
 
     def back_off(self) -> MotionReport:
@@ -424,7 +483,7 @@ class CellRobot:
         for k, yaw in enumerate(yaws):
             case = Pose(rot_z(yaw) @ box_now.rotation, centre)
             tcp = case @ held.tcp_to_box.inverse()
-            for q in self._ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
+            for q in self.placing.ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
                 yield from self._move(report, q)
                 if report.ok:
                     yield from self._wait(self.READ_S)
@@ -460,7 +519,7 @@ class CellRobot:
         self._sync()
         size = np.array(self.cell.specs[held.box].size)
         box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
-        options = self._place_options(held.mode, held.tcp_to_box, box_now, size, comp,
+        options = self.placing.options(held.mode, held.tcp_to_box, box_now, size, comp,
                                       held.box)
         fitted = False
         for option in options:
@@ -481,72 +540,11 @@ class CellRobot:
                 continue
             yield from self._drive(report, self._fine(line), physics=True)
             self._insert = line
+            self._last_line = line
             return report
         if not fitted:
             return report.fail(f"no room for the case in {compartment}")
         return report.fail(f"cannot place in {compartment}")
-
-    def _place_options(
-        self, mode: GraspMode, tcp_to_box: Pose, box_now: Pose, size: np.ndarray,
-        comp: Compartment, box_id: str,
-    ) -> Iterator[tuple[np.ndarray, np.ndarray] | None]:
-        """Ways to put a case held so into ``comp``, best first: (pre-place configuration,
-        the straight line in). ``None`` marks each spot the case fits before its ways."""
-        frame = TCP_FRAMES[mode]
-        q_now = self.cell.arm()
-        from_top = mode is GraspMode.VERTICAL and comp.open_top
-        for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
-                                                                  size)):
-            around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
-            spots = place_spots(comp, ext, around, from_top=from_top,
-                                front_inset=self.FRONT_INSET)
-            for s, (centre, clear_z) in enumerate(spots):
-                yield None
-                if from_top:
-                    rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
-                    pre_offset = np.array([0.0, 0.0, rise])
-                else:
-                    # pushed in from the front: the wrist stands only 12 cm behind the pad,
-                    # close under the shelf above
-                    pre_offset = -comp.inward * (ext[1] + 0.07)
-                place = Pose(case_rot, centre) @ tcp_to_box.inverse()
-                pre = place.translated(pre_offset)
-                seed = self.seed + 31 * k + 1009 * s
-                for q_place in self._ik_answers(place, frame, q_now, seed):
-                    q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
-                    if q_pre is None or self.scene.in_collision(q_pre):
-                        continue
-                    line = self.kr60.cartesian_path(q_pre, frame, place)
-                    if line is None or not self.scene.path_free(line):
-                        continue
-                    yield q_pre, line
-
-    def place_for(self, box: Box, mode: GraspMode | str, compartment: str) -> str | None:
-        """Before the lift: whether ``box`` (as perceived), taken in ``mode``, can be put into
-        ``compartment`` — a free spot and an arm pose to go in by. None when it can, else why.
-
-        The grasp is the one :meth:`approach` would make; the held case is not in the
-        collision scene yet, so the transfer's own checks still decide its motion.
-        """
-        comp = self.cell.compartments.get(compartment)
-        if comp is None:
-            return f"no compartment {compartment}"
-        mode = GraspMode(mode)
-        if self.cell.held is None:
-            self._sync()
-        sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
-        if sol is None:
-            return "no reachable collision-free grasp"
-        box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
-        tcp_to_box = sol.target.grasp.inverse() @ box_pose
-        fitted = False
-        for option in self._place_options(mode, tcp_to_box, box_pose, np.array(box.size), comp,
-                                          box.id):
-            if option is not None:
-                return None
-            fitted = True
-        return f"no room for the case in {compartment}" if not fitted else (
-            f"cannot place in {compartment}")
 
     def transfer(self, compartment: str, drop_at: float | None = None) -> MotionReport:
         return complete(self.transfer_steps(compartment, drop_at))
@@ -566,24 +564,6 @@ class CellRobot:
         yield from self._settle(3.0)
         report.dropped = True
         report.fail("dropped in transit")
-
-    def _ik_answers(
-        self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
-    ) -> Iterator[np.ndarray]:
-        """Distinct collision-free 6-D IK answers for ``pose``: from the arm now, then random."""
-        seen: list[np.ndarray] = []
-        for k in range(tries):
-            q = self.kr60.ik(pose, frame, q0=q_now if k == 0 else None, axis_free=False,
-                             seed=seed + 7919 * k, restarts=8 if k == 0 else 4)
-            if q is None:
-                if k == 0:
-                    return  # not even with restarts: out of reach
-                continue
-            if any(np.allclose(q, s, atol=1e-3) for s in seen):
-                continue
-            seen.append(q)
-            if not self.scene.in_collision(q):
-                yield q
 
     # -- kr60_release ------------------------------------------------------------------------
 

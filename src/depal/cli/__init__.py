@@ -39,6 +39,16 @@ def _request(text: str) -> tuple[str, float]:
         ) from None
 
 
+def _height(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a height in metres: {text!r}") from None
+    if not 0.1 <= value <= 1.8:
+        raise argparse.ArgumentTypeError(f"must be between 0.1 and 1.8 m, got {text}")
+    return value
+
+
 def _weights(text: str) -> list[float]:
     try:
         weights = [float(part) for part in text.split(",") if part.strip()]
@@ -70,6 +80,10 @@ def _parser() -> argparse.ArgumentParser:
 
     generate = commands.add_parser("generate", help="write a seeded random mixed pallet")
     generate.add_argument("--seed", type=int, default=0)
+    generate.add_argument("--height", type=_height, default=1.0, metavar="METRES",
+                          help="height of the load on the 1.6 x 0.8 m pallet (default 1.0)")
+    generate.add_argument("--cases", type=positive_int, metavar="N",
+                          help="keep the lowest N cases (default: all the load holds)")
     generate.add_argument("--out", metavar="PALLET.json", help="file to write (default stdout)")
 
     experiment = commands.add_parser("experiment", help="the paper's case studies")
@@ -138,9 +152,9 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
-    from depal.selection.generator import generate_pallet
+    from depal.selection.generator import PalletSpec, generate_pallet
 
-    pallet = generate_pallet(args.seed)
+    pallet = generate_pallet(args.seed, PalletSpec(height_z=args.height), cases=args.cases)
     data = pallet.model_dump(exclude_none=True, exclude_defaults=True)
     if args.out:
         write_json(data, args.out)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from depal.errors import DataError
 from depal.selection.cases import Box
 from depal.selection.pallet import Pallet
 
@@ -76,9 +77,23 @@ def _partition(
     return cells
 
 
-def generate_pallet(seed: int | np.random.Generator, spec: PalletSpec | None = None) -> Pallet:
-    """A plausible mixed pallet (validated like any PALLET.json); same seed, same pallet."""
+def generate_pallet(
+    seed: int | np.random.Generator, spec: PalletSpec | None = None, *, cases: int | None = None
+) -> Pallet:
+    """A plausible mixed pallet (validated like any PALLET.json); same seed, same pallet.
+
+    With ``cases``, the first that many cases made (the lowest: every one kept stays
+    supported); :class:`DataError` when the load volume holds fewer.
+    """
     spec = spec or PalletSpec()
+    if cases is not None:
+        full = generate_pallet(seed, spec)
+        if cases < 1 or cases > len(full.boxes):
+            raise DataError(
+                f"cases: {cases} must be between 1 and {len(full.boxes)}, what seed "
+                f"{seed if isinstance(seed, int) else '(generator)'} makes in a "
+                f"{spec.height_z:g} m high load (raise --height for more)")
+        return Pallet(boxes=full.boxes[:cases])
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
     boxes: list[Box] = []
     z = 0.0

@@ -70,6 +70,10 @@ class DependencyGraph:
         """Whether some box rests on this one (then it is never graspable)."""
         return any(k == REST for k in self._out_kinds(box_id))
 
+    def resting_on(self, box_id: str) -> list[str]:
+        """The boxes that rest on this one, sorted."""
+        return sorted(b for b, d in self.graph.succ[box_id].items() if d["kind"] == REST)
+
     def occluded(self, box_id: str) -> bool:
         """Whether some box stands in front of this one's face (blocks a horizontal approach)."""
         return any(k == OCCLUSION for k in self._out_kinds(box_id))

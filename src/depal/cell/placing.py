@@ -1,0 +1,141 @@
+"""Where and how the arm puts a case into a compartment: spots, upright turns, arm poses.
+
+:class:`PlacePlanner` answers before the lift whether a case as perceived has a place in
+its location (:meth:`~PlacePlanner.place_for`), whether a compartment can take a case at
+all (:meth:`~PlacePlanner.can_reach`), and gives the transfer its ways in, best first
+(:meth:`~PlacePlanner.options`): a free spot (:mod:`depal.cell.placement`), the case
+turned upright to fit, IK answers at the place and the pre-place, a collision-free
+straight line in. It plans; :class:`~depal.cell.robot.CellRobot` drives.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+from depal.cell.frames import Pose, rot_z
+from depal.cell.grasps import KR60GraspCheck, grasp_poses
+from depal.cell.kinematics import KR60, TCP_FRAMES
+from depal.cell.layout import Compartment
+from depal.cell.placement import place_spots, upright_orientations
+from depal.cell.planning import CollisionScene
+from depal.cell.world import Cell
+from depal.selection.cases import Box, GraspMode
+
+__all__ = ["FRONT_INSET", "PlacePlanner"]
+
+FRONT_INSET = 0.02
+"""How far (m) a case placed from the front goes past the opening."""
+
+
+class PlacePlanner:
+    """The placing half of the arm's planning, over the robot's own scene and IK."""
+
+    def __init__(
+        self, cell: Cell, kr60: KR60, scene: CollisionScene, grasps: KR60GraspCheck, *,
+        seed: int, sync: Callable[[], None],
+    ) -> None:
+        self.cell = cell
+        self.kr60 = kr60
+        self.scene = scene
+        self.grasps = grasps
+        self.seed = seed
+        self.sync = sync
+        """Brings the scene up to date with the cell (the robot's)."""
+
+    def options(
+        self, mode: GraspMode, tcp_to_box: Pose, box_now: Pose, size: np.ndarray,
+        comp: Compartment, box_id: str,
+    ) -> Iterator[tuple[np.ndarray, np.ndarray] | None]:
+        """Ways to put a case held so into ``comp``, best first: (pre-place configuration,
+        the straight line in). ``None`` marks each spot the case fits before its ways."""
+        frame = TCP_FRAMES[mode]
+        q_now = self.cell.arm()
+        from_top = mode is GraspMode.VERTICAL and comp.open_top
+        for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
+                                                                  size)):
+            around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
+            spots = place_spots(comp, ext, around, from_top=from_top,
+                                front_inset=FRONT_INSET)
+            for s, (centre, clear_z) in enumerate(spots):
+                yield None
+                if from_top:
+                    rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
+                    pre_offset = np.array([0.0, 0.0, rise])
+                else:
+                    # pushed in from the front: the wrist stands only 12 cm behind the pad,
+                    # close under the shelf above
+                    pre_offset = -comp.inward * (ext[1] + 0.07)
+                place = Pose(case_rot, centre) @ tcp_to_box.inverse()
+                pre = place.translated(pre_offset)
+                seed = self.seed + 31 * k + 1009 * s
+                for q_place in self.ik_answers(place, frame, q_now, seed):
+                    q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
+                    if q_pre is None or self.scene.in_collision(q_pre):
+                        continue
+                    line = self.kr60.cartesian_path(q_pre, frame, place)
+                    if line is None or not self.scene.path_free(line):
+                        continue
+                    yield q_pre, line
+
+    def can_reach(self, compartment: str) -> bool:
+        """Whether the arm can put a reference case (30 × 30 × 20 cm, taken from the
+        pallet's front) into the empty ``compartment`` in some grasp mode."""
+        comp = self.cell.compartments[compartment]
+        pallet = self.cell.layout.pallet
+        centre = np.array([pallet.center[0] - pallet.size[0] / 2 + 0.15, pallet.center[1], 0.1])
+        size = np.array([0.3, 0.3, 0.2])
+        box_pose = Pose(np.eye(3), centre)
+        for mode in GraspMode:
+            ref = Box(id="reference", size=(0.3, 0.3, 0.2), center=tuple(centre))
+            tcp_to_box = grasp_poses(ref, mode).grasp.inverse() @ box_pose
+            for option in self.options(mode, tcp_to_box, box_pose, size, comp, ""):
+                if option is not None:
+                    return True
+        return False
+
+    def place_for(self, box: Box, mode: GraspMode | str, compartment: str) -> str | None:
+        """Before the lift: whether ``box`` (as perceived), taken in ``mode``, can be put into
+        ``compartment`` — a free spot and an arm pose to go in by. None when it can, else why.
+
+        The grasp is the one :meth:`approach` would make; the held case is not in the
+        collision scene yet, so the transfer's own checks still decide its motion.
+        """
+        comp = self.cell.compartments.get(compartment)
+        if comp is None:
+            return f"no compartment {compartment}"
+        mode = GraspMode(mode)
+        if self.cell.held is None:
+            self.sync()
+        sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
+        if sol is None:
+            return "no reachable collision-free grasp"
+        box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
+        tcp_to_box = sol.target.grasp.inverse() @ box_pose
+        fitted = False
+        for option in self.options(mode, tcp_to_box, box_pose, np.array(box.size), comp,
+                                          box.id):
+            if option is not None:
+                return None
+            fitted = True
+        return f"no room for the case in {compartment}" if not fitted else (
+            f"cannot place in {compartment}")
+
+    def ik_answers(
+        self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
+    ) -> Iterator[np.ndarray]:
+        """Distinct collision-free 6-D IK answers for ``pose``: from the arm now, then random."""
+        seen: list[np.ndarray] = []
+        for k in range(tries):
+            q = self.kr60.ik(pose, frame, q0=q_now if k == 0 else None, axis_free=False,
+                             seed=seed + 7919 * k, restarts=8 if k == 0 else 4)
+            if q is None:
+                if k == 0:
+                    return  # not even with restarts: out of reach
+                continue
+            if any(np.allclose(q, s, atol=1e-3) for s in seen):
+                continue
+            seen.append(q)
+            if not self.scene.in_collision(q):
+                yield q

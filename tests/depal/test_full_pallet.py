@@ -1,0 +1,149 @@
+"""A pallet emptied as it arrives: full locations exchanged, cases that wait their turn,
+given-up cases that still hold what rests on them, side grasps, bad layouts and catalogues.
+The real cell (PyBullet, Pinocchio, OMPL) and SQLite, no mocks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+pytest.importorskip("ompl")
+
+from depal.cell.layout import ROBOTS_DIR, load_layout
+from depal.errors import DataError
+from depal.logistics.database import LogisticsDB
+from depal.run import DepalletizingRun, RunConfig, builtin_pallet
+from depal.selection.pallet import Pallet
+from htnexec import EventKind
+
+from .conftest import box
+
+SPAGHETTI = "8001234567804"  # one product line: trolley1/2
+
+
+def _one_product(boxes: int) -> Pallet:
+    return Pallet(boxes=[b.model_copy(update={"barcode": SPAGHETTI})
+                         for b in builtin_pallet(0, boxes).boxes])
+
+
+def _run(config: RunConfig, events: list | None = None):
+    with DepalletizingRun(config, on_event=events.append if events is not None else None,
+                          warn=lambda _t: None) as job:
+        summary = job.run()
+        return summary, job.db.notices(), job
+
+
+def test_a_full_location_is_reported_and_its_trolley_exchanged_before_more_is_taken():
+    summary, notices, _ = _run(RunConfig(pallet=_one_product(8), exchange_time=20.0,
+                                         read_chance=1.0))
+    assert summary.ok, summary.failed
+    assert len(summary.exchanges) >= 1
+    kinds = [(n["kind"], n["location"]) for n in notices]
+    assert kinds[:2] == [("location_full", "trolley1/2"), ("exchanged", "trolley1")]
+    first = summary.exchanges[0]
+    assert first.unit == "trolley1" and first.done_s == pytest.approx(first.full_s + 20.0)
+    # the place is found before the lift: no case was taken and put back
+    assert all(r.attempts == 1 for r in summary.per_box)
+    # the arm waited for the empty trolley: the next store ends after the exchange
+    stored_after = [r.stored_at for r in summary.per_box if r.stored_at > first.full_s]
+    assert stored_after and min(stored_after) > first.done_s
+    assert summary.to_json()["exchanges"] == len(summary.exchanges)
+
+
+def test_an_unread_case_that_finds_its_location_full_goes_back_and_waits_its_turn():
+    pallet = _one_product(7)
+    everyone = frozenset(b.id for b in pallet.boxes)
+    summary, notices, job = _run(RunConfig(pallet=pallet, unreadable=everyone,
+                                           exchange_time=15.0))
+    assert summary.ok, summary.failed
+    assert all(r.recognised_by == "reader" for r in summary.per_box)
+    assert any(n["kind"] == "location_full" for n in notices)
+    # the case whose target was full once it was read was put back, and taken again
+    retaken = [r for r in summary.per_box if r.attempts == 2]
+    assert retaken, [(r.id, r.attempts) for r in summary.per_box]
+    assert summary.collapses == 0
+
+
+def test_a_case_under_a_given_up_case_is_never_lifted():
+    base = box("base", (1.0, -0.2, 0.0), (1.4, 0.2, 0.3))
+    top = box("top", (1.05, -0.15, 0.3), (1.35, 0.15, 0.5))
+    side = box("side", (1.0, 0.3, 0.0), (1.3, 0.6, 0.25))
+    boxes = [b.model_copy(update={"barcode": SPAGHETTI}) for b in (base, top, side)]
+    events: list = []
+    with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None,
+                          on_event=events.append) as job:
+        job.executive.world.set("top", "given_up", "scripted: too heavy for the pad")
+        summary = job.run()
+    approached = {e.path.rsplit("(", 1)[-1].rstrip(")") for e in events
+                  if e.kind is EventKind.STARTED and e.primitive == "kr60_approach"}
+    assert approached == {"side"}
+    assert [r.id for r in summary.per_box] == ["side"]
+    left = dict(summary.failed)
+    assert left == {"top": "scripted: too heavy for the pad", "base": "carries top: never lifted"}
+    assert summary.collapses == 0
+
+
+def test_a_case_whose_top_is_covered_is_taken_from_the_side():
+    # "bridge" rests on "left" and "right" and cannot be taken (scripted); "mid" stands
+    # under it, its top covered, its front free
+    boxes = [box("left", (1.0, -0.45, 0.0), (1.4, -0.15, 0.32)),
+             box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.32)),
+             box("mid", (0.9, -0.12, 0.0), (1.15, 0.12, 0.2)),
+             box("bridge", (1.0, -0.36, 0.32), (1.4, 0.36, 0.47))]
+    boxes = [b.model_copy(update={"barcode": SPAGHETTI}) for b in boxes]
+    with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None) as job:
+        job.executive.world.set("bridge", "given_up", "scripted: no face a pad can hold")
+        summary = job.run()
+        assert job.cell.compartment_of("mid") == "trolley1/2"
+    assert [(r.id, r.grasp) for r in summary.per_box] == [("mid", "horizontal")]
+    assert sorted(dict(summary.failed)) == ["bridge", "left", "right"]
+    assert summary.collapses == 0
+
+
+def _layout_file(tmp_path: Path, **changes: object) -> Path:
+    data = json.loads((ROBOTS_DIR / "cell.json").read_text(encoding="utf-8"))
+    for key, value in changes.items():
+        if key == "storage_unreachable":
+            for unit in data["storage"]:
+                unit["unreachable"] = value
+        else:
+            data[key] = value
+    data["robot"]["urdf"] = str(ROBOTS_DIR / data["robot"]["urdf"])
+    path = tmp_path / "cell.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    return path
+
+
+def test_a_layout_with_an_unmarked_location_out_of_reach_is_refused(tmp_path):
+    path = _layout_file(tmp_path, storage_unreachable=[])
+    config = RunConfig(seed=0, boxes=2, layout=load_layout(path))
+    with pytest.raises(DataError) as err:
+        DepalletizingRun(config)
+    assert any("trolley1/1 is out of the arm's reach" in p and str(path) in p
+               for p in err.value.problems)
+
+
+def test_a_layout_naming_a_missing_exception_location_is_refused(tmp_path):
+    path = _layout_file(tmp_path, exception_location="trolley9/1")
+    with pytest.raises(DataError) as err:
+        load_layout(path)
+    assert "exception_location 'trolley9/1' is no compartment" in str(err.value.problems)
+
+
+def test_a_catalogue_naming_a_location_the_cell_lacks_is_refused(tmp_path):
+    catalogue = tmp_path / "products.json"
+    catalogue.write_text(json.dumps({"products": [
+        {"barcode_prefix": "800", "location": "trolley7/2"},
+        {"barcode_prefix": "801", "location": "trolley1/1"}]}), encoding="utf-8")
+    db_path = tmp_path / "depal.sqlite"
+    with LogisticsDB(db_path) as db:
+        db.load_catalogue(catalogue)
+    with pytest.raises(DataError) as err:
+        DepalletizingRun(RunConfig(seed=0, boxes=2, db=db_path))
+    problems = err.value.problems
+    assert any("location trolley7/2 is no compartment" in p for p in problems)
+    assert any("location trolley1/1 is marked unreachable" in p for p in problems)

@@ -1,0 +1,105 @@
+"""The arm recovers: out of a collision, after a back-off that cannot be made; every
+compartment is either reachable or marked so. Scripted faults on the real cell."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+pytest.importorskip("ompl")
+
+from depal.cell import Cell, CellRobot, load_layout
+
+from .conftest import box
+
+
+def _cell(boxes: list, seed: int = 1) -> Cell:
+    cell = Cell(seed=seed)
+    cell.load_pallet(boxes)
+    cell.settle()
+    cell.snapshot()
+    return cell
+
+
+def _into_the_case(robot: CellRobot, depth: float) -> np.ndarray:
+    """The arm pushed ``depth`` further along its last approach: the pad inside the case."""
+    line = robot._last_line
+    assert line is not None
+    q_end = robot.kr60.fk(line[-1], "tcp_vertical")
+    inside = robot.kr60.ik(q_end.translated((0.0, 0.0, -depth)), "tcp_vertical", q0=line[-1],
+                           axis_free=False, restarts=0)
+    assert inside is not None
+    return inside
+
+
+def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
+    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
+    robot = CellRobot(cell, seed=0)
+    assert robot.approach("a", "vertical").ok
+    cell.set_arm(_into_the_case(robot, 0.06))  # a fault: the pad 6 cm into the case
+    robot._sync()
+    assert robot.scene.in_collision(cell.arm())
+    report = robot.home()
+    assert report.ok, report.reason
+    assert np.allclose(cell.arm(), cell.layout.home, atol=1e-6)
+    assert robot.escapes == 1
+
+
+def test_a_back_off_that_cannot_go_straight_back_escapes_instead() -> None:
+    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
+    robot = CellRobot(cell, seed=0)
+    assert robot.approach("a", "vertical").ok
+    # a fault: a case falls onto the arm's way back (between the pad and the pre-grasp)
+    tcp = cell.tcp_pose("vertical").translation
+    cell.load_pallet([box("lid", (tcp[0] - 0.15, tcp[1] - 0.15, tcp[2] + 0.05),
+                          (tcp[0] + 0.15, tcp[1] + 0.15, tcp[2] + 0.1))])
+    cell.set_arm(_into_the_case(robot, 0.04))
+    report = robot.back_off()
+    assert report.ok, report.reason
+    assert robot.escapes == 1
+    robot._sync()
+    assert not robot.scene.in_collision(cell.arm())
+    assert robot.home().ok
+
+
+def test_every_compartment_is_reachable_or_marked_unreachable() -> None:
+    layout = load_layout()
+    cell = Cell(layout, seed=0)
+    robot = CellRobot(cell, seed=0)
+    usable = layout.locations()
+    marked = set(layout.compartments()) - set(usable)
+    assert marked, "the default cell marks its lower compartments"
+    for comp in layout.compartments():
+        # a mark is true: the arm cannot fill a marked compartment in either grasp mode
+        assert robot.placing.can_reach(comp) == (comp in usable), comp
+    cell.close()
+
+
+@pytest.mark.parametrize("comp", sorted(load_layout().locations()))
+def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
+    cell = _cell([box("a", (1.0, -0.15, 0.0), (1.3, 0.15, 0.2))])
+    robot = CellRobot(cell, seed=0)
+    steps = [robot.approach("a"), robot.grasp(), robot.transfer(comp), robot.release()]
+    assert all(s.ok for s in steps), [s.reason for s in steps]
+    assert cell.compartment_of("a") == comp
+
+
+def test_a_blocked_lift_lets_the_case_go_and_backs_away() -> None:
+    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
+    robot = CellRobot(cell, seed=0)
+    assert robot.approach("a", "vertical").ok
+    # a fault: something hangs right over the case, too close to lift it even 5 cm
+    pad = cell.tcp_pose("vertical").translation
+    cell.load_pallet([box("over", (0.95, -0.25, pad[2] + 0.04), (1.35, 0.25, pad[2] + 0.08))])
+    over = cell.boxes["over"]
+    cell.bc.changeDynamics(over, -1, mass=0.0)  # fixed: a beam, not a case
+    before = cell.box_pose("a")[0]
+    report = robot.grasp()
+    assert not report.ok and report.reason == "lift blocked"
+    assert robot.back_off().ok
+    assert cell.held is None
+    assert np.allclose(cell.box_pose("a")[0], before, atol=0.01)
+    robot._sync()
+    assert not robot.scene.in_collision(cell.arm())
