@@ -18,6 +18,17 @@ def box(box_id: str, lo: tuple[float, float, float], hi: tuple[float, float, flo
     return Box(id=box_id, size=size, center=center)  # type: ignore[arg-type]
 
 
+def settled_cell(boxes: list[Box], seed: int = 1):
+    """A cell with ``boxes`` loaded, settled and snapshotted (the reference for collapses)."""
+    from depal.cell import Cell
+
+    cell = Cell(seed=seed)
+    cell.load_pallet(boxes)
+    cell.settle()
+    cell.snapshot()
+    return cell
+
+
 @pytest.fixture
 def examples() -> Path:
     return EXAMPLES

@@ -15,7 +15,7 @@ from depal.cell import Cell, CellRobot, load_layout, suction
 from depal.cell.perception import VisionSystem
 from depal.selection.cases import GraspMode
 
-from .conftest import box
+from .conftest import box, settled_cell
 
 # a small pallet: two cases side by side, one on the left one, one behind
 SMALL = [
@@ -26,12 +26,7 @@ SMALL = [
 ]
 
 
-def _cell(boxes: list, seed: int = 1) -> Cell:
-    cell = Cell(seed=seed)
-    cell.load_pallet(boxes)
-    cell.settle()
-    cell.snapshot()
-    return cell
+_cell = settled_cell
 
 
 def test_layout_is_the_papers_cell() -> None:

@@ -12,15 +12,9 @@ pytest.importorskip("ompl")
 
 from depal.cell import Cell, CellRobot, load_layout
 
-from .conftest import box
+from .conftest import box, settled_cell
 
-
-def _cell(boxes: list, seed: int = 1) -> Cell:
-    cell = Cell(seed=seed)
-    cell.load_pallet(boxes)
-    cell.settle()
-    cell.snapshot()
-    return cell
+_cell = settled_cell
 
 
 def _into_the_case(robot: CellRobot, depth: float) -> np.ndarray:

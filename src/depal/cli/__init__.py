@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from depal.cli.logistics import LOGISTICS_HANDLERS, add_logistics_commands
-from depal.cli.run import RUN_HANDLERS, add_run_command, positive_int
+from depal.cli.run import RUN_HANDLERS, add_run_command, bounded, positive_int
 from depal.errors import DataError
 from htnexec.errors import ConfigurationError
 from htnexec.output import console, write_json
@@ -37,16 +37,6 @@ def _request(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(
             f"priority of {box} is not a number: {priority!r}"
         ) from None
-
-
-def _height(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a height in metres: {text!r}") from None
-    if not 0.1 <= value <= 1.8:
-        raise argparse.ArgumentTypeError(f"must be between 0.1 and 1.8 m, got {text}")
-    return value
 
 
 def _weights(text: str) -> list[float]:
@@ -80,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
 
     generate = commands.add_parser("generate", help="write a seeded random mixed pallet")
     generate.add_argument("--seed", type=int, default=0)
-    generate.add_argument("--height", type=_height, default=1.0, metavar="METRES",
+    generate.add_argument("--height", type=bounded("metres", 0.1, 1.8), default=1.0,
+                          metavar="METRES",
                           help="height of the load on the 1.6 x 0.8 m pallet (default 1.0)")
     generate.add_argument("--cases", type=positive_int, metavar="N",
                           help="keep the lowest N cases (default: all the load holds)")

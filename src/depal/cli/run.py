@@ -64,14 +64,20 @@ def _fraction(low_open: bool) -> Callable[[str], float]:
     return parse
 
 
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number of seconds: {text!r}") from None
-    if not 0.0 <= value <= 86_400.0:
-        raise argparse.ArgumentTypeError(f"must be between 0 and 86400 seconds, got {text}")
-    return value
+def bounded(unit: str, low: float, high: float) -> Callable[[str], float]:
+    """An argparse type: a number of ``unit`` within [low, high]."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number of {unit}: {text!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"must be between {low:g} and {high:g} {unit}, got {text}")
+        return value
+
+    return parse
 
 
 def add_run_command(commands: Any) -> None:
@@ -102,7 +108,8 @@ def add_run_command(commands: Any) -> None:
                      help="continue the pallet recorded in --db after a kill")
     run.add_argument("--fault-drop", type=_fraction(False), metavar="P",
                      help="chance per transfer that the case drops in transit (seeded)")
-    run.add_argument("--exchange-time", type=_seconds, metavar="SECONDS", default=60.0,
+    run.add_argument("--exchange-time", type=bounded("seconds", 0.0, 86_400.0),
+                     metavar="SECONDS", default=60.0,
                      help="simulated seconds from a location found full to its trolley "
                           "exchanged for an empty one (default 60)")
     run.add_argument("--live", action="store_true", help="the executive's live tree view")
