@@ -121,6 +121,8 @@ class Depalletizer:
                 self.placed.setdefault(row["location"], set()).add(row["id"])
         self._idle = 0
         backend.on_no_place = self._no_place
+        backend.location_blocked = (
+            lambda location: self.cell.layout.unit_of(location).id in self.exchanging)
 
     def _no_place(self, ctx: Context, box: str, location: str, why: str) -> None:
         """A held case found no place (its location was unknown until the reader read it):

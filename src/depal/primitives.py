@@ -121,6 +121,8 @@ class KR60Backend:
         self.max_grasp_failures = max_grasp_failures
         self.on_stored = on_stored
         self.warn = warn
+        self.location_blocked: Callable[[str], bool] = lambda _location: False
+        """Whether a location takes no case now (its trolley is being exchanged)."""
         self.on_no_place: Callable[[Context, str, str, str], Any] | None = None
         """Called as (ctx, box, location, why) when a held case finds no place in its
         location; None: the case is given up."""
@@ -290,6 +292,10 @@ class KR60Backend:
             (box,) = ctx.args
             yield from self.catch_up(ctx)
             target = str(ctx.world.get(box, "target"))
+            if self.on_no_place is not None and self.location_blocked(target):
+                # learnt at the reader: its location is being exchanged; back it goes
+                self.on_no_place(ctx, box, target, f"{target} is being exchanged")
+                return
             drop_at = None
             if self.fault_drop > 0 and self._faults.random() < self.fault_drop:
                 drop_at = self._faults.uniform(0.05, 0.4)

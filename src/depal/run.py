@@ -61,7 +61,7 @@ RUN_PALLET = PalletSpec(width_y=1.2, depth_x=0.6, height_z=0.6, front_x=1.0,
                         footprint=(0.25, 0.5))
 """The built-in pallets' load: 1.2 × 0.6 × 0.6 m from x = 1.0 m, cases 0.25–0.5 m across.
 
-Within the KR60's reach everywhere, and every case fits a top compartment (0.74 × 0.56 m
+Within the KR60's reach everywhere, and every case fits a top compartment (0.76 × 0.74 m
 inside a trolley) some way round. More cases than it holds come from taller, then
 deeper and wider loads (up to case study 1's 1.6 × 0.8 × 1.0 m)."""
 

@@ -99,26 +99,32 @@ class PlacePlanner:
         """Before the lift: whether ``box`` (as perceived), taken in ``mode``, can be put into
         ``compartment`` — a free spot and an arm pose to go in by. None when it can, else why.
 
-        The grasp is the one :meth:`approach` would make; the held case is not in the
-        collision scene yet, so the transfer's own checks still decide its motion.
+        The grasp is the one the approach would make, and the case is checked as if held so
+        (the free motion to the compartment is planned after the lift).
         """
         comp = self.cell.compartments.get(compartment)
         if comp is None:
             return f"no compartment {compartment}"
         mode = GraspMode(mode)
-        if self.cell.held is None:
-            self.sync()
+        if self.cell.held is not None:
+            return "holding a case already"
+        self.sync()
         sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
         if sol is None:
             return "no reachable collision-free grasp"
         box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
         tcp_to_box = sol.target.grasp.inverse() @ box_pose
+        self.scene.set_held(box.size, TCP_FRAMES[mode],
+                            (tcp_to_box.translation, tcp_to_box.quaternion))
         fitted = False
-        for option in self.options(mode, tcp_to_box, box_pose, np.array(box.size), comp,
-                                          box.id):
-            if option is not None:
-                return None
-            fitted = True
+        try:
+            for option in self.options(mode, tcp_to_box, box_pose, np.array(box.size), comp,
+                                       box.id):
+                if option is not None:
+                    return None
+                fitted = True
+        finally:
+            self.scene.clear_held()
         return f"no room for the case in {compartment}" if not fitted else (
             f"cannot place in {compartment}")
 

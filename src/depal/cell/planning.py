@@ -330,6 +330,8 @@ class JointPlanner:
                 return MotionPlan(False, empty, reason=f"{name} outside the joint limits")
             if scene.in_collision(q, ignore):
                 return MotionPlan(False, empty, reason=f"{name} in collision")
+        # within the tolerance above, but OMPL's own bounds check has none
+        qa, qb = np.clip(qa, self.lower, self.upper), np.clip(qb, self.lower, self.upper)
         checks0 = scene.checks
         if scene.motion_free(qa, qb, step=s.resolution, ignore=ignore):
             # the direct move is free: no search needed (and no detour from a random tree)
