@@ -16,11 +16,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from depal.cell.perception import Camera, capture  # noqa: E402
-from depal.run import DepalletizingRun, RunConfig  # noqa: E402
-from depal.selection.generator import generate_pallet  # noqa: E402
+from depal.cell.perception import Camera, capture
+from depal.run import DepalletizingRun, RunConfig
+from depal.selection.generator import generate_pallet
 
 
 def main() -> None:
