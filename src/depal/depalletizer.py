@@ -183,7 +183,20 @@ class Depalletizer:
             if why is None:
                 return mode
             if why.startswith(("no room", "cannot place")):
-                self.location_full(world, target, box.id, why)
+                if self.placed.get(target):
+                    self.location_full(world, target, box.id, why)
+                    return None
+                # no place in its location with nothing in it: it never fits there
+                fallback = self.cell.layout.exception_location
+                if fallback != target and self.robot.placing.place_for(
+                        box, mode, fallback) is None:
+                    text = f"{box.id} does not fit in {target} ({why}): it goes to {fallback}"
+                    self.warn(text)
+                    self.db.notice("unknown_product", self.cell.time, location=fallback,
+                                   box=box.id, detail=text)
+                    world.set(box.id, "target", fallback)
+                    return mode
+                world.set(box.id, "given_up", f"does not fit in {target}, even empty ({why})")
             return None
 
         return graspable

@@ -156,6 +156,18 @@ class KR60Backend:
                            detail=why)
         return fallback
 
+    def unread(self, ctx: Context, box: str, why: str) -> None:
+        """A case neither vision nor the reader could read goes to the exception location,
+        with a warning and a notice (staff read it there), rather than back on the pallet."""
+        fallback = self.cell.layout.exception_location
+        text = f"{box}: {why}: it goes to {fallback}"
+        self.warn(text)
+        self.db.notice("unknown_product", self.cell.time, location=fallback, box=box,
+                       detail=text)
+        self.record(box).target = fallback
+        ctx.world.set(box, "target", fallback)
+        ctx.world.set(box, "known", True)
+
     def record(self, box: str) -> BoxRecord:
         rec = self.records.get(box)
         if rec is None:
@@ -255,6 +267,9 @@ class KR60Backend:
             yield from self.catch_up(ctx)
             report = yield from self.skill(box, robot.to_reader_steps())
             if not report.ok:
+                if ctx.attempt > 1:  # the reader cannot be reached with it: staff will read it
+                    self.unread(ctx, box, f"not read: {report.reason}")
+                    return
                 raise MotionError(report.reason)
             ctx.world.set(box, "at_reader", True)
 
@@ -265,8 +280,9 @@ class KR60Backend:
             code = cell.specs[box].barcode if box in cell.specs else None
             if not cell.reader_reads(box):
                 raise ReaderError(f"{box} is not over the reader's window")
-            if not code:
-                raise ReaderError(f"{box} has no readable label")
+            if not code:  # no retry reads a label that is not there
+                self.unread(ctx, box, "no readable label")
+                return
             rec = self.record(box)
             rec.barcode, rec.recognised_by = code, "reader"
             ctx.world.set(box, "barcode", code)
