@@ -190,10 +190,7 @@ class Depalletizer:
                 fallback = self.cell.layout.exception_location
                 if fallback != target and self.robot.placing.place_for(
                         box, mode, fallback) is None:
-                    text = f"{box.id} does not fit in {target} ({why}): it goes to {fallback}"
-                    self.warn(text)
-                    self.db.notice("unknown_product", self.cell.time, location=fallback,
-                                   box=box.id, detail=text)
+                    self.backend.to_exception(box.id, f"{box.id} does not fit in {target} ({why})")
                     world.set(box.id, "target", fallback)
                     return mode
                 world.set(box.id, "given_up", f"does not fit in {target}, even empty ({why})")

@@ -7,7 +7,11 @@ CLI can print it without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["DataError", "DepalError"]
+import json
+from pathlib import Path
+from typing import Any
+
+__all__ = ["DataError", "DepalError", "read_json"]
 
 
 class DepalError(Exception):
@@ -28,3 +32,20 @@ class DataError(DepalError, ValueError):
         """One line per problem, each prefixed by ``source: `` when given (a file name)."""
         prefix = f"{source}: " if source else ""
         return "\n".join(prefix + p for p in self.problems)
+
+
+def read_json(path: str | Path) -> Any:
+    """The decoded JSON of a file; :class:`DataError` (without the file name) when it cannot
+    be read or is not UTF-8 JSON, saying where."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise DataError(f"cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise DataError("not UTF-8 text") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise DataError(
+            f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+        ) from None

@@ -147,23 +147,24 @@ class KR60Backend:
         target = self.db.target_for(barcode)
         if target is not None:
             return target
+        if box in self._unknown:
+            return self.cell.layout.exception_location
+        self._unknown.add(box)
+        return self.to_exception(box, f"barcode {barcode} names no product", "unknown_product")
+
+    def to_exception(self, box: str, why: str, kind: str = "exception") -> str:
+        """Send ``box`` to the cell's exception location, where staff sort it: a warning
+        and a notice of ``kind`` say why. Returns the location."""
         fallback = self.cell.layout.exception_location
-        if box not in self._unknown:
-            self._unknown.add(box)
-            why = f"barcode {barcode} names no product: {box} goes to {fallback}"
-            self.warn(why)
-            self.db.notice("unknown_product", self.cell.time, location=fallback, box=box,
-                           detail=why)
+        text = f"{why}: {box} goes to {fallback}"
+        self.warn(text)
+        self.db.notice(kind, self.cell.time, location=fallback, box=box, detail=text)
         return fallback
 
     def unread(self, ctx: Context, box: str, why: str) -> None:
-        """A case neither vision nor the reader could read goes to the exception location,
-        with a warning and a notice (staff read it there), rather than back on the pallet."""
-        fallback = self.cell.layout.exception_location
-        text = f"{box}: {why}: it goes to {fallback}"
-        self.warn(text)
-        self.db.notice("unknown_product", self.cell.time, location=fallback, box=box,
-                       detail=text)
+        """A case neither vision nor the reader could read goes to the exception location
+        (staff read it there), rather than back on the pallet."""
+        fallback = self.to_exception(box, f"{box} {why}")
         self.record(box).target = fallback
         ctx.world.set(box, "target", fallback)
         ctx.world.set(box, "known", True)
@@ -268,7 +269,7 @@ class KR60Backend:
             report = yield from self.skill(box, robot.to_reader_steps())
             if not report.ok:
                 if ctx.attempt > 1:  # the reader cannot be reached with it: staff will read it
-                    self.unread(ctx, box, f"not read: {report.reason}")
+                    self.unread(ctx, box, f"cannot be read ({report.reason})")
                     return
                 raise MotionError(report.reason)
             ctx.world.set(box, "at_reader", True)
@@ -281,7 +282,7 @@ class KR60Backend:
             if not cell.reader_reads(box):
                 raise ReaderError(f"{box} is not over the reader's window")
             if not code:  # no retry reads a label that is not there
-                self.unread(ctx, box, "no readable label")
+                self.unread(ctx, box, "has no readable label")
                 return
             rec = self.record(box)
             rec.barcode, rec.recognised_by = code, "reader"

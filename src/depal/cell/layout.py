@@ -7,7 +7,6 @@ and geometry: no simulator.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -16,7 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from depal.cell.frames import rot_z
-from depal.errors import DataError
+from depal.errors import DataError, read_json
 
 __all__ = [
     "ROBOTS_DIR",
@@ -180,11 +179,9 @@ def load_layout(path: str | Path | None = None) -> CellLayout:
     """Read a cell layout (default ``robots/cell.json``); :class:`DataError` says what is wrong."""
     src = Path(path) if path is not None else ROBOTS_DIR / "cell.json"
     try:
-        data = json.loads(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise DataError(f"{src}: cannot read ({exc.strerror or exc})") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DataError(f"{src}: not valid JSON ({exc})") from None
+        data = read_json(src)
+    except DataError as exc:
+        raise DataError(exc.format(str(src)).splitlines()) from None
     if not isinstance(data, dict):
         raise DataError(f"{src}: a cell layout is a JSON object")
     try:

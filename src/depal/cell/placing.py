@@ -53,9 +53,9 @@ class PlacePlanner:
         frame = TCP_FRAMES[mode]
         q_now = self.cell.arm()
         from_top = mode is GraspMode.VERTICAL and comp.open_top
+        around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
         for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
                                                                   size)):
-            around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
             spots = place_spots(comp, ext, around, from_top=from_top,
                                 front_inset=FRONT_INSET)
             for s, (centre, clear_z) in enumerate(spots):

@@ -7,12 +7,11 @@ case and the field.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from depal.errors import DataError
+from depal.errors import DataError, read_json
 from depal.selection.cases import Box, problems_of
 from depal.selection.validation import pallet_problems
 
@@ -47,14 +46,4 @@ def parse_pallet(data: object) -> Pallet:
 
 def load_pallet(path: str | Path) -> Pallet:
     """Read and check a PALLET.json file; :class:`DataError` lines do not repeat the file name."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"cannot read: {exc.strerror or exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from None
-    return parse_pallet(data)
+    return parse_pallet(read_json(path))
