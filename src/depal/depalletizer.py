@@ -159,10 +159,6 @@ class Depalletizer:
         assert self.perception is not None
         return [b for b in self.perception.boxes if not world.get(b.id, "stored")]
 
-    def candidates(self, world: World) -> list[Box]:
-        """The perceived cases Algorithm 1 may choose from (not stored, not given up)."""
-        return [b for b in self.on_pallet(world) if not world.get(b.id, "given_up")]
-
     def _graspable(self, world: World, *, place: bool = True) -> GraspCheck:
         """The KR60 grasp check, refusing the cases given up and, with ``place``, those with
         no place now: a recognised case whose location is being exchanged or has no room

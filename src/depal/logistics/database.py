@@ -520,7 +520,8 @@ class LogisticsDB:
         ``kind`` is ``location_full`` (a compartment has no room left: exchange the
         trolley), ``exchanged`` (an empty trolley stands in its place again),
         ``unknown_product`` (a barcode no product has: the case went to the exception
-        location), ``exception`` (a case unread or too large for its location went there) or ``operator`` (a case the arm cannot reach, e.g. dropped on the floor).
+        location), ``exception`` (a case unread, or too large for its location, went
+        there) or ``operator`` (a case the arm cannot reach, e.g. dropped on the floor).
         """
         when = _seconds(time, f"notice {kind}: time")
         with self._write() as cur:
