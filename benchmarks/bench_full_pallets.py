@@ -46,7 +46,10 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         pallet = load_pallet(source)
         seed = 0
     t0 = time.perf_counter()
-    config = RunConfig(pallet=pallet, pallet_source=name, seed=seed, fault_drop=fault_drop)
+    # a guard, not a target: a pallet the cell has not emptied in an hour of simulated
+    # time is reported as stopped (the table says so), not waited for
+    config = RunConfig(pallet=pallet, pallet_source=name, seed=seed, fault_drop=fault_drop,
+                       max_sim_s=3600.0)
     with DepalletizingRun(config, warn=lambda _t: None) as run:
         summary = run.run()
         notices = run.db.notices()
@@ -58,6 +61,7 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         "failed": [{"id": b, "reason": r} for b, r in summary.failed],
         "collapses": summary.collapses,
         "exchanges": len(summary.exchanges),
+        "stopped": summary.stopped,
         "operator_notices": sum(n["kind"] == "operator" for n in notices),
         "mean_cycle_s": summary.mean_cycle_s,
         "sim_time_s": summary.sim_time_s,
@@ -81,13 +85,19 @@ def main() -> None:
                  for p in sorted((ROOT / "examples" / "pallets").glob("*.json"))]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(one, jobs))
+        rows = []
+        for row in pool.map(one, jobs):
+            rows.append(row)
+            print(f"{row['pallet']}: {row['stored']}/{row['boxes']} in {row['wall_time_s']:.0f} s",
+                  file=sys.stderr, flush=True)
     total_wall = time.perf_counter() - t0
     print("| pallet | stored | left (why) | collapses | exchanges | mean cycle (s) "
           "| simulated (s) | wall (s) |")
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         left = "; ".join(f"{f['id']}: {f['reason']}" for f in r["failed"]) or "—"
+        if r["stopped"]:
+            left = f"{r['stopped']}; {left}"
         cycle = f"{r['mean_cycle_s']:.1f}" if r["mean_cycle_s"] is not None else "—"
         print(f"| {r['pallet']} | {r['stored']}/{r['boxes']} | {left} | {r['collapses']} "
               f"| {r['exchanges']} | {cycle} | {r['sim_time_s']:.0f} | {r['wall_time_s']:.0f} |")

@@ -104,13 +104,13 @@ def test_the_selection_imports_no_simulator_and_no_other_part() -> None:
 
 
 CELL_LAYERS = [
-    ["frames"],
-    ["layout"],
+    ["frames", "box_fit"],
+    ["layout", "knowledge"],
     ["kinematics", "placement"],
     ["scene"],
     ["planning"],
     ["world", "motion", "escape"],
-    ["grasps", "suction"],
+    ["grasps", "suction", "camera"],
     ["perception", "placing"],
     ["robot"],
 ]

@@ -137,7 +137,7 @@ class Depalletizer:
         """One camera frame; ``detected``, ``known`` and ``barcode`` of each case into the world."""
         held = [self.cell.held.box] if self.cell.held is not None else []
         skip = self.exclude | set(self.backend.stored) | set(held)
-        per = self.vision.perceive(self.cell, exclude=sorted(skip))
+        per = self.vision.update(self.cell, self.robot.knowledge, exclude=sorted(skip))
         seen = set(per.detected)
         for box in self.cell.boxes:
             if box not in skip:
@@ -168,6 +168,10 @@ class Depalletizer:
 
         def graspable(box: Box, boxes: Sequence[Box], graph: DependencyGraph) -> GraspMode | None:
             if world.get(box.id, "given_up"):
+                return None
+            heavy = self.backend.over_payload(box.weight)
+            if heavy:
+                world.set(box.id, "given_up", heavy)
                 return None
             target = self.target_of(world, box.id) if place else None
             if target is not None and self.cell.layout.unit_of(target).id in self.exchanging:
@@ -210,14 +214,14 @@ class Depalletizer:
         exchanged (staff empty the fixed shelf) after the exchange time.
 
         A case that finds no place in a location with nothing in it will never fit
-        there: it is given up instead.
+        there: it is given up instead. While the unit is being exchanged, nothing is said.
         """
         unit = self.cell.layout.unit_of(location).id
         now = self.cell.time
+        if unit in self.exchanging:
+            return  # an empty one is on its way
         if not self.placed.get(location):
             world.set(box, "given_up", f"does not fit in {location}, even empty ({why})")
-            return
-        if unit in self.exchanging:
             return
         due = now + self.exchange_time
         self.exchanging[unit] = due
@@ -236,6 +240,11 @@ class Depalletizer:
                 stored = box in self.backend.stored or box in self.backend.stored_before
                 if stored and self.cell.compartment_of(box) in comps:
                     self.cell.remove_box(box)
+            # what the cell believed stood in the unit leaves with it, whatever it was
+            know = self.robot.knowledge
+            units = [self.cell.compartments[c] for c in comps]
+            know.forget([b for b, bel in list(know.placed.items())
+                         if any(u.contains(bel.corners(), tol=0.05) for u in units)])
             del self.exchanging[unit]
             for comp in comps:
                 self.placed.pop(comp, None)
@@ -280,6 +289,11 @@ class Depalletizer:
             if backend.stale or self.perception is None:
                 self.perceive(world)
             result = self._select(world)
+            if result.selected is not None and self._arm_in_the_way(result.selected):
+                # the arm hides part of the chosen case: look again from out of its way
+                yield from backend.skill(None, robot.home_steps())
+                self.perceive(world)
+                result = self._select(world)
             while result.selected is None:
                 if not self._at_home():
                     # the arm may hide cases from the camera: look again from out of its way
@@ -313,6 +327,11 @@ class Depalletizer:
             world.set(pallet, "storing", True)
 
         return {"select_next": select_next}
+
+    def _arm_in_the_way(self, box: str) -> bool:
+        per = self.perception
+        view = per.views.get(box) if per is not None else None
+        return view is not None and view.by_arm and not self._at_home()
 
     # -- the sensor ------------------------------------------------------------------------
 

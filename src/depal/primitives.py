@@ -169,6 +169,16 @@ class KR60Backend:
         ctx.world.set(box, "target", fallback)
         ctx.world.set(box, "known", True)
 
+    def over_payload(self, weight: float | None) -> str | None:
+        """Why a case of ``weight`` kg (None: not known yet) is too heavy to lift, or None."""
+        if weight is None:
+            return None
+        tool, payload = self.cell.tool_mass, self.cell.layout.robot.payload_kg
+        if weight + tool <= payload:
+            return None
+        return (f"over the payload: {weight:.1f} kg with the {tool:.1f} kg gripper is more "
+                f"than the arm's {payload:.0f} kg")
+
     def record(self, box: str) -> BoxRecord:
         rec = self.records.get(box)
         if rec is None:
@@ -286,7 +296,13 @@ class KR60Backend:
                 return
             rec = self.record(box)
             rec.barcode, rec.recognised_by = code, "reader"
+            robot.knowledge.learn_barcode(code)
             ctx.world.set(box, "barcode", code)
+            held = robot.knowledge.held
+            heavy = self.over_payload(held.box.weight if held is not None else None)
+            if heavy:  # weighed by its barcode only now: it goes back on the pallet
+                self.give_up(ctx, box, heavy)
+                return
             ctx.world.set(box, "known", True)
 
         @primitive(resources=("network",))
@@ -295,8 +311,9 @@ class KR60Backend:
             (box,) = ctx.args
             barcode = ctx.world.get(box, "barcode")
             yield self.NETWORK_S
-            if not barcode:
-                raise LogisticsError(f"{box}: no barcode to ask for")
+            if not barcode:  # its label was never read (a case taken again after a deferral)
+                self.unread(ctx, box, "has no barcode read")
+                return
             target = self.location_for(box, str(barcode))
             if target not in cell.layout.locations():
                 raise LogisticsError(f"barcode {barcode}: target {target} is not in this cell")

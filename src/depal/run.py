@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from depal.cell.grasps import KR60GraspCheck
+from depal.cell.knowledge import Believed, products
 from depal.cell.layout import CellLayout, load_layout
 from depal.cell.perception import VisionSystem
 from depal.cell.placement import place_spots
@@ -295,7 +296,8 @@ class DepalletizingRun:
         cell.time = self.start_time  # the pallet arrives at rest; the run's clock starts
         cell.snapshot()
         vision = VisionSystem.for_cell(cell, seed=cfg.seed, read_chance=cfg.read_chance,
-                                       unreadable=cfg.unreadable)
+                                       unreadable=cfg.unreadable, manifest=manifest.boxes)
+        robot.knowledge.manifest = products(manifest.boxes)
         check = KR60GraspCheck(robot.kr60, planning_scene(cell.layout, robot=robot.kr60),
                                seed=cfg.seed)
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
@@ -351,9 +353,11 @@ class DepalletizingRun:
                                     front_inset=FRONT_INSET)
                 if spots:
                     centre = spots[0][0] - np.array([0.0, 0.0, 0.01])
-                    self.cell.load_pallet([spec.model_copy(update={
+                    placed = spec.model_copy(update={
                         "center": tuple(float(v) for v in centre),
-                        "yaw": float(comp.yaw + quarter)})])
+                        "yaw": float(comp.yaw + quarter)})
+                    self.cell.load_pallet([placed])
+                    self.robot.knowledge.placed[box_id] = Believed.of(placed)
                     break
 
     def _stored(self, rec: BoxRecord) -> None:

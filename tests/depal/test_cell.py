@@ -52,6 +52,7 @@ def test_layout_is_the_papers_cell() -> None:
 def test_pick_from_the_top_and_place_into_a_trolley() -> None:
     cell = _cell(SMALL)
     robot = CellRobot(cell, speed=1.0, seed=3)
+    robot.look()  # what the skills know of the cases is what the camera saw
     steps = [
         robot.approach("c"),
         robot.grasp(),
@@ -77,6 +78,7 @@ def test_horizontal_grasp_from_the_front_face() -> None:
     cell = _cell([box("base", (1.1, -0.25, 0.0), (1.5, 0.25, 0.3)),
                   box("up", (1.15, -0.2, 0.3), (1.45, 0.15, 0.52))])
     robot = CellRobot(cell, seed=1)
+    robot.look()  # what the skills know of the cases is what the camera saw
     assert robot.approach("up", "horizontal").ok
     tcp = cell.tcp_pose("horizontal")
     assert tcp.rotation[:, 2] @ np.array([1.0, 0.0, 0.0]) > 0.999  # pad normal +x
@@ -89,6 +91,7 @@ def test_horizontal_grasp_from_the_front_face() -> None:
 def test_suction_needs_the_pad_on_the_right_face() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     # the vertical pad lies on the top face; the horizontal one is elsewhere
     refused = suction.grasp(cell, "a", "horizontal")
@@ -127,6 +130,7 @@ def test_same_seed_same_world() -> None:
     for _ in range(2):
         cell = _cell(SMALL, seed=7)
         robot = CellRobot(cell, seed=7)
+        robot.look()  # what the skills know of the cases is what the camera saw
         assert robot.approach("c").ok and robot.grasp().ok
         poses.append((cell.time, cell.arm(), {k: cell.box_pose(k)[0] for k in cell.boxes}))
         cell.close()
@@ -157,14 +161,22 @@ def test_camera_sees_front_cases_not_hidden_ones() -> None:
     assert all(b.barcode is None for b in never.boxes)
 
 
-def test_recognition_is_seeded_and_noise_is_optional() -> None:
+def test_poses_come_from_depth_seeded_and_within_a_centimetre() -> None:
     cell = _cell(SMALL)
-    runs = [VisionSystem.for_cell(cell, seed=5, read_chance=0.5, position_noise=0.01,
-                                  yaw_noise=math.radians(2)).perceive(cell) for _ in range(2)]
+    runs = [VisionSystem.for_cell(cell, seed=5, read_chance=0.5).perceive(cell) for _ in range(2)]
     assert runs[0].recognised == runs[1].recognised
     assert [b.center for b in runs[0].boxes] == [b.center for b in runs[1].boxes]
-    exact = VisionSystem.for_cell(cell, seed=5).perceive(cell)
-    truth = {k: cell.box_state(k).center for k in cell.boxes}
-    assert all(np.allclose(b.center, truth[b.id]) for b in exact.boxes)
-    noisy = {b.id: b.center for b in runs[0].boxes}
-    assert any(not np.allclose(noisy[k], truth[k], atol=1e-4) for k in noisy)
+    other = VisionSystem.for_cell(cell, seed=6, read_chance=0.5).perceive(cell)
+    assert [b.center for b in other.boxes] != [b.center for b in runs[0].boxes]  # noise drawn
+    truth = {k: cell.box_state(k) for k in cell.boxes}
+    assert {b.id for b in runs[0].boxes} == {"a", "b", "c", "d"}
+    assert runs[0].views["a"].fit == "front"  # its top is under c; its depth is a guess
+    for b in runs[0].boxes:
+        t = truth[b.id]
+        front_only = runs[0].views[b.id].fit == "front"
+        tol = 0.02 if front_only else 0.01
+        assert abs(b.center[2] + b.size[2] / 2 - t.center[2] - t.size[2] / 2) < tol, b.id
+        if front_only and b.barcode is None:  # no manifest tells its depth
+            continue
+        assert np.hypot(b.center[0] - t.center[0], b.center[1] - t.center[1]) < 0.01, b.id
+        assert abs(math.remainder(b.yaw - t.yaw, math.pi / 2)) < math.radians(2), b.id

@@ -151,3 +151,16 @@ def test_a_catalogue_naming_a_location_the_cell_lacks_is_refused(tmp_path):
     problems = err.value.problems
     assert any("location trolley7/2 is no compartment" in p for p in problems)
     assert any("location trolley1/1 is marked unreachable" in p for p in problems)
+
+
+def test_a_case_over_the_payload_is_left_and_reported():
+    # 40 kg and the 29 kg gripper make more than the KR60's 60 kg; 8 kg is fine
+    boxes = [box("heavy", (1.0, -0.35, 0.0), (1.4, -0.05, 0.25)),
+             box("light", (1.0, 0.05, 0.0), (1.4, 0.35, 0.25))]
+    boxes = [b.model_copy(update={"barcode": code, "weight": kg}) for b, code, kg in
+             zip(boxes, ("8001234567804", "8001234567811"), (40.0, 8.0), strict=True)]
+    summary, _, job = _run(RunConfig(pallet=Pallet(boxes=boxes), read_chance=1.0))
+    left = dict(summary.failed)
+    assert list(left) == ["heavy"] and left["heavy"].startswith("over the payload: 40.0 kg")
+    assert [r.id for r in summary.per_box] == ["light"]
+    assert job.cell.tool_mass == pytest.approx(29.0, abs=0.1)

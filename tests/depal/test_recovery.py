@@ -31,6 +31,7 @@ def _into_the_case(robot: CellRobot, depth: float) -> np.ndarray:
 def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     cell.set_arm(_into_the_case(robot, 0.06))  # a fault: the pad 6 cm into the case
     robot._sync()
@@ -44,11 +45,14 @@ def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
 def test_a_back_off_that_cannot_go_straight_back_escapes_instead() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     # a fault: a case falls onto the arm's way back (between the pad and the pre-grasp)
     tcp = cell.tcp_pose("vertical").translation
     cell.load_pallet([box("lid", (tcp[0] - 0.15, tcp[1] - 0.15, tcp[2] + 0.05),
                           (tcp[0] + 0.15, tcp[1] + 0.15, tcp[2] + 0.1))])
+    # the arm hides it from the camera: the cell is told (a test script's knowledge)
+    robot.knowledge.pallet["lid"] = cell.box_state("lid")
     cell.set_arm(_into_the_case(robot, 0.04))
     report = robot.back_off()
     assert report.ok, report.reason
@@ -62,6 +66,7 @@ def test_every_compartment_is_reachable_or_marked_unreachable() -> None:
     layout = load_layout()
     cell = Cell(layout, seed=0)
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     usable = layout.locations()
     marked = set(layout.compartments()) - set(usable)
     assert marked, "the default cell marks its lower compartments"
@@ -75,6 +80,7 @@ def test_every_compartment_is_reachable_or_marked_unreachable() -> None:
 def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
     cell = _cell([box("a", (1.0, -0.15, 0.0), (1.3, 0.15, 0.2))])
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     steps = [robot.approach("a"), robot.grasp(), robot.transfer(comp), robot.release()]
     assert all(s.ok for s in steps), [s.reason for s in steps]
     assert cell.compartment_of("a") == comp
@@ -83,12 +89,16 @@ def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
 def test_a_blocked_lift_lets_the_case_go_and_backs_away() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
+    robot.look()  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
-    # a fault: something hangs right over the case, too close to lift it even 5 cm
+    # a fault: two beams hang over the case's edges, beside the gripper, too close to
+    # lift it even 5 cm
     pad = cell.tcp_pose("vertical").translation
-    cell.load_pallet([box("over", (0.95, -0.25, pad[2] + 0.04), (1.35, 0.25, pad[2] + 0.08))])
-    over = cell.boxes["over"]
-    cell.bc.changeDynamics(over, -1, mass=0.0)  # fixed: a beam, not a case
+    cell.load_pallet([box("over", (0.95, 0.15, pad[2] + 0.03), (1.35, 0.3, pad[2] + 0.06)),
+                      box("over2", (0.95, -0.3, pad[2] + 0.03), (1.35, -0.15, pad[2] + 0.06))])
+    for beam in ("over", "over2"):
+        cell.bc.changeDynamics(cell.boxes[beam], -1, mass=0.0)  # fixed: beams, not cases
+        robot.knowledge.pallet[beam] = cell.box_state(beam)  # hidden by the arm: told
     before = cell.box_pose("a")[0]
     report = robot.grasp()
     assert not report.ok and report.reason == "lift blocked"

@@ -59,6 +59,8 @@ class RobotSpec(_Spec):
     urdf: str
     pedestal: PedestalSpec
     home: tuple[float, float, float, float, float, float]
+    payload_kg: float = Field(default=60.0, gt=0.0, le=1000.0)
+    """What the arm may carry at its flange: the gripper and the case together."""
 
 
 class PalletSpec(_Spec):
@@ -103,6 +105,10 @@ class CameraSpec(_Spec):
     far: float = 6.0
     beam_z: float | None = None
     """Height of the overhead beam the camera hangs from (an obstacle too); None for no beam."""
+    depth_noise: float = Field(default=0.003, ge=0.0, le=0.1)
+    """Depth noise σ (m) at 2 m; it grows with the square of the distance."""
+    dropout: float = Field(default=0.01, ge=0.0, lt=1.0)
+    """Share of depth pixels the sensor drops (no reading)."""
 
 
 class CellBounds(_Spec):

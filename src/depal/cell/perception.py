@@ -1,118 +1,63 @@
-"""The cell's RGB-D camera and what vision makes of it: which cases are detected, which recognised.
+"""What vision makes of the camera's frames: each case's pose and size from depth, and its label.
 
-The camera (``robots/cell.json``) renders with PyBullet's TinyRenderer, which works
-headless. The model, per case, from one frame:
+Per frame (:meth:`VisionSystem.perceive`):
 
-- *detected* (seen, pose known): at least ``min_pixels`` of it are visible, and either at
-  least ``min_visible`` of its silhouette (the projected box, as if nothing were in
-  front) or its front face as below;
-- *recognised* (barcode read by vision): detected, its front face (the one toward the
-  robot, where the label is) faces the camera with at least ``min_front`` of it and
-  ``min_front_pixels`` pixels visible, and a seeded draw succeeds with ``read_chance``
-  (labels can be creased, glossy or turned away).
+1. The instance mask (the stand-in for a trained segmenter and tracker) gives each
+   segment's pixels; nothing else is taken from the simulator.
+2. The segment's depth pixels, noisy and with dropouts as the sensor reports them, are
+   back-projected to robot-frame points; segments whose points do not stand over the
+   pallet are not pallet cases.
+3. :mod:`depal.cell.box_fit` fits the top face (or, for a case under another, the front
+   face); heights come from what the case rests on (the pallet, or a case seen under it).
+4. *Recognised* (barcode read by vision): detected, its front face (the one toward the
+   robot, where the label is) shows at least ``min_front`` of itself and
+   ``min_front_pixels`` pixels, and a seeded draw succeeds with ``read_chance``. A
+   recognised case's size and weight then come from the manifest, its footprint laid
+   from the sides the camera saw.
 
 The perceived set is ``B_rec ∪ B_det``: recognised cases carry their barcode, detected
-ones none; poses come from the simulator, with optional seeded noise. Imports PyBullet.
+ones none. Imports PyBullet (through the camera).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Collection, Iterable, Sequence
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pybullet as p
 from matplotlib.path import Path as PolygonPath
 
+from depal.cell.box_fit import (
+    BoxFit,
+    canonical,
+    fit_front,
+    fit_top,
+    hull,
+    lay_footprint,
+    rect_corners,
+)
+from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
+from depal.cell.frames import Pose
 from depal.cell.grasps import box_faces, front_face
+from depal.cell.knowledge import Believed, Knowledge, products
 from depal.selection.cases import Box
 
 if TYPE_CHECKING:
-    from depal.cell.layout import CameraSpec
     from depal.cell.world import Cell
 
 __all__ = ["BoxView", "Camera", "Perception", "RGBDFrame", "VisionSystem", "capture"]
 
+MIN_CASE_HEIGHT = 0.05
+"""No case is thinner (m): a surface less far under a top is that case's own side."""
 
-@dataclass(frozen=True, slots=True)
-class Camera:
-    """A pinhole camera: pose (eye, target, up) and intrinsics (vertical fov, size, clip)."""
+SNAP = 0.03
+"""A bottom seen this close (m) over a surface under it stands on that surface."""
 
-    position: tuple[float, float, float]
-    target: tuple[float, float, float]
-    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    fov_deg: float = 58.0
-    width: int = 320
-    height: int = 240
-    near: float = 0.1
-    far: float = 6.0
-
-    @staticmethod
-    def from_spec(spec: CameraSpec) -> Camera:
-        return Camera(spec.position, spec.target, spec.up, spec.fov_deg, spec.width, spec.height,
-                      spec.near, spec.far)
-
-    @property
-    def view_matrix(self) -> list[float]:
-        return list(p.computeViewMatrix(self.position, self.target, self.up))
-
-    @property
-    def projection_matrix(self) -> list[float]:
-        return list(p.computeProjectionMatrixFOV(self.fov_deg, self.width / self.height,
-                                                 self.near, self.far))
-
-    def _pv(self) -> np.ndarray:
-        # PyBullet's matrices are column-major
-        view = np.array(self.view_matrix).reshape(4, 4).T
-        proj = np.array(self.projection_matrix).reshape(4, 4).T
-        return proj @ view
-
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel coordinates (u right, v down; pixel centres at integers) and an in-front mask."""
-        pts = np.atleast_2d(points)
-        clip = np.hstack([pts, np.ones((len(pts), 1))]) @ self._pv().T
-        w = clip[:, 3]
-        front = w > 1e-9
-        ndc = clip[:, :2] / np.where(front, w, 1.0)[:, None]
-        u = (ndc[:, 0] + 1) / 2 * self.width - 0.5
-        v = (1 - ndc[:, 1]) / 2 * self.height - 0.5
-        return np.column_stack([u, v]), front
-
-    def unproject(self, u: np.ndarray, v: np.ndarray, depth_buffer: np.ndarray) -> np.ndarray:
-        """World points (n, 3) of pixels from the renderer's [0, 1] depth buffer values."""
-        ndc = np.column_stack([
-            2 * (u + 0.5) / self.width - 1,
-            1 - 2 * (v + 0.5) / self.height,
-            2 * depth_buffer - 1,
-            np.ones(len(u)),
-        ])
-        world = ndc @ np.linalg.inv(self._pv()).T
-        return world[:, :3] / world[:, 3:4]
-
-
-@dataclass(frozen=True, slots=True)
-class RGBDFrame:
-    """One rendering: colour, metric depth, and which body each pixel shows (−1: none)."""
-
-    rgb: np.ndarray
-    depth: np.ndarray
-    segmentation: np.ndarray
-    depth_buffer: np.ndarray
-
-
-def capture(cell: Cell, camera: Camera, *, shadow: bool = False) -> RGBDFrame:
-    """Render the cell from ``camera`` with TinyRenderer (no display needed)."""
-    w, h = camera.width, camera.height
-    img = cell.bc.getCameraImage(w, h, camera.view_matrix, camera.projection_matrix,
-                                 renderer=p.ER_TINY_RENDERER, shadow=int(shadow))
-    rgb = np.reshape(np.asarray(img[2], dtype=np.uint8), (h, w, 4))[:, :, :3]
-    buf = np.reshape(np.asarray(img[3], dtype=np.float64), (h, w))
-    seg = np.reshape(np.asarray(img[4], dtype=np.int64), (h, w))
-    n, f = camera.near, camera.far
-    depth = f * n / (f - (f - n) * buf)
-    return RGBDFrame(rgb, depth, seg, buf)
+MIN_SUPPORT = 0.15
+"""The share of a case's footprint another case's top must cover to be what it stands on
+(less is a neighbour whose perceived edge overlaps by noise)."""
 
 
 def _polygon_pixels(poly: np.ndarray, width: int, height: int) -> int:
@@ -126,26 +71,23 @@ def _polygon_pixels(poly: np.ndarray, width: int, height: int) -> int:
     return int(PolygonPath(poly).contains_points(grid).sum())
 
 
-def _hull(points: np.ndarray) -> np.ndarray:
-    """Convex hull (monotone chain) of 2-D points, counter-clockwise."""
-    pts = sorted(map(tuple, points))
-    if len(pts) <= 2:
-        return np.array(pts)
-
-    def cross(o: tuple[float, ...], a: tuple[float, ...], b: tuple[float, ...]) -> float:
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, ...]] = []
-    for pt in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], pt) <= 0:
-            lower.pop()
-        lower.append(pt)
-    upper: list[tuple[float, ...]] = []
-    for pt in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], pt) <= 0:
-            upper.pop()
-        upper.append(pt)
-    return np.array(lower[:-1] + upper[:-1])
+def _overlap_share(a: np.ndarray, b: np.ndarray, n: int = 12) -> float:
+    """The share of quadrilateral ``a`` (4, 2) inside quadrilateral ``b`` (sampled)."""
+    s, t = np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(n) + 0.5) / n)
+    s, t = s.ravel()[:, None], t.ravel()[:, None]
+    pts = a[0] + s * (a[1] - a[0]) + t * (a[3] - a[0])
+    inside = np.ones(len(pts), dtype=bool)
+    for k in range(4):
+        edge = b[(k + 1) % 4] - b[k]
+        rel = pts - b[k]
+        inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) >= 0
+    if not inside.any():  # the other winding
+        inside = np.ones(len(pts), dtype=bool)
+        for k in range(4):
+            edge = b[(k + 1) % 4] - b[k]
+            rel = pts - b[k]
+            inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) <= 0
+    return float(inside.mean())
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,11 +97,18 @@ class BoxView:
     id: str
     pixels: int
     silhouette: int
-    """Pixels the case would cover if nothing were in front of it."""
+    """Pixels the perceived case would cover if nothing were in front of it."""
     front_pixels: int
     front_silhouette: int
     detected: bool
     recognised: bool
+    fit: str = "none"
+    """``top`` (its top face was fitted), ``front`` (only its front), ``none``."""
+    hidden: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    """Sides of the perceived footprint (−x, +x, −y, +y of the case) the image did not
+    show whole: there the case may reach further."""
+    by_arm: bool = False
+    """The arm stands in front of part of it: look again from out of the arm's way."""
 
     @property
     def visible(self) -> float:
@@ -181,13 +130,26 @@ class Perception:
     recognised: list[str]
     views: dict[str, BoxView] = field(default_factory=dict)
     frame: RGBDFrame | None = None
+    unexplained: list[Believed] = field(default_factory=list)
+    """Height-field columns over the pallet where the depth shows something no perceived
+    case explains."""
+
+
+@dataclass(slots=True)
+class _Segment:
+    id: str
+    pixels: int
+    points: np.ndarray
+    fit: BoxFit | None
+    by_arm: bool = False
 
 
 class VisionSystem:
-    """Detection and recognition from the camera, per the model in this module's docstring.
+    """Cases from the camera's depth and instance mask, per this module's docstring.
 
-    Every random draw (reading chance, pose noise) comes from ``seed``: the same frames
-    give the same perceptions.
+    Every random draw (depth noise, reading chance) comes from ``seed``: the same scene
+    gives the same perceptions. ``manifest`` is the pallet's list of cases (barcode, size,
+    weight): what vision learns of a case once it has read its barcode.
     """
 
     def __init__(
@@ -195,77 +157,308 @@ class VisionSystem:
         camera: Camera,
         *,
         seed: int = 0,
+        noise: DepthNoise | None = None,
+        manifest: Iterable[Box] = (),
+        pallet: tuple[tuple[float, float], tuple[float, float], float] | None = None,
         min_pixels: int = 40,
-        min_visible: float = 0.2,
         min_front: float = 0.6,
         min_front_pixels: int = 30,
         read_chance: float = 0.9,
-        position_noise: float = 0.0,
-        yaw_noise: float = 0.0,
-        face_tol: float = 0.01,
+        face_tol: float = 0.015,
+        max_depth: float = 0.6,
+        column_size: float = 0.05,
         unreadable: Collection[str] = (),
     ) -> None:
         self.camera = camera
         self.rng = np.random.default_rng(seed)
+        self.noise = noise
+        listed = list(manifest)
+        self.sizes = products(listed)
+        """Barcode → the manifest's case (size, weight)."""
+        self.tallest = max((b.size[2] for b in listed), default=None)
+        """The manifest's tallest case: no case seen is taller (None: no manifest)."""
+        self.pallet = pallet
+        """The pallet's footprint ((x lo, x hi), (y lo, y hi)) and top z; None: anywhere, z 0."""
         self.min_pixels = min_pixels
-        self.min_visible = min_visible
         self.min_front = min_front
         self.min_front_pixels = min_front_pixels
         self.read_chance = read_chance
-        self.position_noise = position_noise
-        self.yaw_noise = yaw_noise
         self.face_tol = face_tol
+        self.max_depth = max_depth
+        """The deepest a case seen only from the front is assumed to be (m)."""
+        self.column_size = column_size
+        """The side (m) of the height field's columns over what no perceived case explains."""
         self.unreadable = frozenset(unreadable)
         """Cases whose label vision never reads (creased, glossy, printed on the back)."""
+        self.read: dict[str, str | None] = {}
+        """Case → the barcode vision read on it (once read, known in every later frame)."""
 
     @staticmethod
     def for_cell(cell: Cell, **options: Any) -> VisionSystem:
-        return VisionSystem(Camera.from_spec(cell.layout.camera), **options)  # type: ignore[arg-type]
+        spec = cell.layout.camera
+        options.setdefault("noise", DepthNoise(spec.depth_noise, spec.dropout))
+        pal = cell.layout.pallet
+        (cx, cy, cz), (sx, sy, sz) = pal.center, pal.size
+        options.setdefault("pallet", ((cx - sx / 2, cx + sx / 2), (cy - sy / 2, cy + sy / 2),
+                                      cz + sz / 2))
+        return VisionSystem(Camera.from_spec(spec), **options)
+
+    # -- one frame ---------------------------------------------------------------------------
+
+    def update(self, cell: Cell, knowledge: Knowledge, exclude: Sequence[str] = ()
+               ) -> Perception:
+        """Perceive, and make ``knowledge``'s pallet what the frame shows (the held case
+        and the cases placed are not looked for)."""
+        skip = set(exclude) | set(knowledge.placed)
+        if knowledge.held is not None:
+            skip.add(knowledge.held.box.id)
+        per = self.perceive(cell, exclude=sorted(skip))
+        knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()})
+        return per
 
     def perceive(
         self, cell: Cell, *, exclude: Sequence[str] = (), keep_frame: bool = False
     ) -> Perception:
         """Render one frame and interpret it; ``exclude`` (the held case) is never reported."""
         cam = self.camera
-        frame = capture(cell, cam)
-        seg = frame.segmentation
-        ids = sorted(k for k in cell.boxes if k not in set(exclude))
+        frame = capture(cell, cam, noise=self.noise, rng=self.rng)
+        skip = set(exclude)
+        arm = _grow(np.isin(frame.segmentation, [cell.robot.body]
+                            + [cell.boxes[k] for k in skip if k in cell.boxes]), 2)
+        segments = [self._segment(frame, box_id, body, arm) for box_id, body in
+                    sorted(cell.boxes.items()) if box_id not in skip]
+        fits = {s.id: s.fit for s in segments if s.fit is not None}
         views: dict[str, BoxView] = {}
         boxes: list[Box] = []
-        for box_id in ids:
-            body = cell.boxes[box_id]
-            state = cell.box_state(box_id)
-            mask = seg == body
-            pixels = int(mask.sum())
-            silhouette = self._silhouette(cell.corners(box_id))
-            front_px, front_sil = self._front(state, mask, frame) if pixels else (0, 0)
-            front_ok = front_sil > 0 and front_px >= self.min_front_pixels and (
-                front_px / front_sil >= self.min_front)
-            detected = pixels >= self.min_pixels and (
-                front_ok or (silhouette > 0 and pixels / silhouette >= self.min_visible))
-            # the draw happens for every candidate, so one case's luck never shifts another's
-            lucky = bool(self.rng.random() < self.read_chance) if front_ok else False
-            recognised = detected and front_ok and lucky and box_id not in self.unreadable
-            views[box_id] = BoxView(box_id, pixels, silhouette, front_px, front_sil, detected,
-                                    recognised)
-            if detected:
-                boxes.append(self._perceived(state, recognised))
+        for seg in segments:
+            box = self._box(seg, fits) if seg.fit is not None else None
+            detected = box is not None and seg.pixels >= self.min_pixels
+            front_px = front_sil = 0
+            silhouette = 0
+            recognised = False
+            if box is not None:
+                silhouette = self._silhouette(box)
+                front_px, front_sil = self._front(box, seg.points)
+                front_ok = front_sil > 0 and front_px >= self.min_front_pixels and (
+                    front_px / front_sil >= self.min_front)
+                # the draw happens for every candidate, so one case's luck never shifts another's
+                lucky = bool(self.rng.random() < self.read_chance) if front_ok else False
+                read = detected and front_ok and lucky and seg.id not in self.unreadable
+                if read and seg.id not in self.read:
+                    self.read[seg.id] = cell.specs[seg.id].barcode
+                # a label read once stays read: the tracker keeps the case's identity
+                recognised = detected and seg.id in self.read
+                if recognised:
+                    box = self._recognised(box, seg, self.read[seg.id])
+            views[seg.id] = BoxView(seg.id, seg.pixels, silhouette, front_px, front_sil,
+                                    detected, recognised,
+                                    "none" if seg.fit is None else
+                                    ("front" if seg.fit.front_only else "top"),
+                                    _hidden_sides(seg.fit, box), seg.by_arm)
+            if detected and box is not None:
+                boxes.append(box)
+        explained = {cell.boxes[k] for k, v in views.items() if v.detected}
+        explained |= {cell.boxes[k] for k in skip if k in cell.boxes}
+        explained |= set(cell.static.bodies) | {cell.robot.body}
         return Perception(
             boxes,
-            [k for k in ids if views[k].detected],
-            [k for k in ids if views[k].recognised],
+            [k for k, v in views.items() if v.detected],
+            [k for k, v in views.items() if v.recognised],
             views,
             frame if keep_frame else None,
+            self._height_field(frame, explained),
         )
 
-    def _silhouette(self, corners: np.ndarray) -> int:
+    def _height_field(self, frame: RGBDFrame, explained: set[int]) -> list[Believed]:
+        """Columns (``cell`` m square) from the pallet's top up to the highest point the depth
+        image shows there that no perceived case, cell furniture or the arm explains."""
+        if self.pallet is None:
+            return []
+        mask = np.isfinite(frame.depth) & (frame.segmentation >= 0)
+        mask &= ~np.isin(frame.segmentation & 0xFFFFFF, list(explained))
+        vs, us = np.nonzero(mask)
+        if len(us) == 0:
+            return []
+        pts = self.camera.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
+        (x0, x1), (y0, y1), top = self.pallet
+        m = 0.1
+        keep = ((pts[:, 0] > x0 - m) & (pts[:, 0] < x1 + m) & (pts[:, 1] > y0 - m)
+                & (pts[:, 1] < y1 + m) & (pts[:, 2] > top + 0.02))
+        pts = pts[keep]
+        if len(pts) < 3:
+            return []
+        cell = self.column_size
+        keys = np.floor(pts[:, :2] / cell).astype(np.int64)
+        cells: dict[tuple[int, int], list[float]] = {}
+        for (i, j), z in zip(map(tuple, keys), pts[:, 2], strict=True):
+            cells.setdefault((i, j), []).append(float(z))
+        out = []
+        for (i, j), zs in sorted(cells.items()):
+            if len(zs) < 3:  # a stray pixel or two is noise
+                continue
+            z = float(np.percentile(zs, 90))
+            centre = np.array([(i + 0.5) * cell, (j + 0.5) * cell, (top + z) / 2])
+            out.append(Believed((cell, cell, z - top), Pose(np.eye(3), centre)))
+        return out
+
+    def _segment(self, frame: RGBDFrame, box_id: str, body: int, arm: np.ndarray) -> _Segment:
+        mask = frame.segmentation == body
+        pixels = int(mask.sum())
+        by_arm = bool(np.any(mask & arm))
+        valid = mask & np.isfinite(frame.depth)
+        vs, us = np.nonzero(valid)
+        if len(us) == 0:
+            return _Segment(box_id, pixels, np.zeros((0, 3)), None)
+        pts = self.camera.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
+        if not self._over_pallet(pts):
+            return _Segment(box_id, pixels, pts, None)
+
+        def occluded(samples: np.ndarray, top_z: float) -> np.ndarray:
+            return self._occluded(frame, samples, top_z)
+
+        fit = fit_top(pts, occluded=occluded) or fit_front(pts)
+        if fit is not None and self._bottom_seen(frame, pts, fit.lowest_z, body):
+            fit = replace(fit, bottom_seen=True, lowest_z=_bottom_edge(pts, us, vs, frame))
+        return _Segment(box_id, pixels, pts, fit, by_arm)
+
+    def _bottom_seen(self, frame: RGBDFrame, pts: np.ndarray, lowest: float,
+                     body: int) -> bool:
+        """Whether the case's lowest points are its bottom edge: just under them in the
+        image lies something lower (the pallet, the case under it), not the top of a case
+        in front whose edge hides the rest."""
+        low = pts[pts[:, 2] < lowest + 0.01]
+        if len(low) < 5:
+            return False
+        cam = self.camera
+        # where the image shows what lies 2 cm under each of them (straight down in the
+        # world: on a side face the image's own "down" runs along the face)
+        uv, _ = cam.project(low - np.array([0.0, 0.0, 0.02]))
+        ui = np.rint(uv[:, 0]).astype(int)
+        vi = np.rint(uv[:, 1]).astype(int)
+        inside = (ui >= 0) & (ui < cam.width) & (vi >= 0) & (vi < cam.height)
+        ui, vi = ui[inside], vi[inside]
+        other = frame.segmentation[vi, ui] != body
+        depth = frame.depth[vi, ui]
+        ok = other & np.isfinite(depth)
+        if ok.sum() < 3:
+            return False
+        under = cam.unproject_depth(ui[ok].astype(float), vi[ok].astype(float), depth[ok])
+        # a support or the face of a case under it lies lower than the last row seen; the
+        # top of a case in front, whose edge cut the view, lies higher
+        return bool(np.mean(under[:, 2] < lowest - 0.003) >= 0.7)
+
+    def _over_pallet(self, pts: np.ndarray) -> bool:
+        if self.pallet is None:
+            return True
+        (x0, x1), (y0, y1), _ = self.pallet
+        x, y = np.median(pts[:, 0]), np.median(pts[:, 1])
+        return bool(x0 - 0.1 <= x <= x1 + 0.1 and y0 - 0.1 <= y <= y1 + 0.1)
+
+    def _occluded(self, frame: RGBDFrame, samples: np.ndarray, top_z: float) -> np.ndarray:
+        """For 2-D points at height ``top_z``: does the image show something nearer there?"""
+        cam = self.camera
+        pts = np.column_stack([samples, np.full(len(samples), top_z)])
+        uv, front = cam.project(pts)
+        ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+        inside = front & (ui >= 0) & (ui < cam.width) & (vi >= 0) & (vi < cam.height)
+        out = ~inside  # outside the image: unknown, so not an edge
+        seen = frame.depth[vi[inside], ui[inside]]
+        expected = cam.distance_along_axis(pts[inside])
+        with np.errstate(invalid="ignore"):
+            out[inside] = seen < expected - 0.015
+        return out
+
+    # -- the perceived case ------------------------------------------------------------------
+
+    def _support(self, box_id: str, fit: BoxFit, corners: np.ndarray,
+                 fits: dict[str, BoxFit]) -> float:
+        """Where the case's bottom is: on the highest surface seen under its footprint and
+        below every point seen of it (the pallet, the top of a case under it) — snapped to
+        it when its own bottom edge was seen within 3 cm of it, for cases stand on
+        something: no gap left between them is a gap the dependency graph would miss."""
+        best = self.pallet[2] if self.pallet is not None else 0.0
+        for other, f in fits.items():
+            if other == box_id:
+                continue
+            if not (best < f.top_z < fit.top_z - MIN_CASE_HEIGHT
+                    and f.top_z <= fit.lowest_z + SNAP):
+                continue
+            if f.front_only:  # its depth is a guess: only the strip behind its face is sure
+                into = np.array([math.cos(f.yaw), math.sin(f.yaw)])
+                theirs = rect_corners(f.center_xy + into * 0.025, f.yaw,
+                                      np.array([0.05, max(float(f.footprint[1]) - 0.02, 0.0)]))
+                need = 0.02
+            else:
+                theirs = rect_corners(f.center_xy, f.yaw, np.maximum(f.footprint - 0.02, 0.0))
+                need = MIN_SUPPORT
+            if _overlap_share(corners, theirs) >= need:
+                best = f.top_z
+        if fit.bottom_seen and best + SNAP < fit.lowest_z < fit.top_z - MIN_CASE_HEIGHT:
+            return fit.lowest_z  # it stands on something the camera does not see
+        return best
+
+    def _box(self, seg: _Segment, fits: dict[str, BoxFit]) -> Box:
+        fit = seg.fit
+        assert fit is not None
+        if fit.front_only:
+            width = float(fit.footprint[1])
+            into = np.array([math.cos(fit.yaw), math.sin(fit.yaw)])
+            depth = self.max_depth
+            if self.pallet is not None:  # no deeper than the pallet behind its face
+                far = self.pallet[0][1]
+                depth = float(np.clip((far - fit.center_xy[0]) / max(into[0], 0.1),
+                                      0.1, self.max_depth))
+            centre_xy = fit.center_xy + into * depth / 2
+            yaw, ext = fit.yaw, np.array([depth, width])
+        else:
+            centre_xy, yaw, ext = fit.center_xy, fit.yaw, fit.footprint
+        corners = rect_corners(centre_xy, yaw, np.maximum(ext - 0.02, 0.0))
+        bottom = self._support(seg.id, fit, corners, fits)
+        height = max(fit.top_z - bottom, MIN_CASE_HEIGHT)
+        if self.tallest is not None:  # no case of this pallet is taller
+            height = min(height, self.tallest)
+        yaw, ext = canonical(yaw, ext)
+        return Box(id=seg.id, size=(float(ext[0]), float(ext[1]), height),
+                   center=(float(centre_xy[0]), float(centre_xy[1]), fit.top_z - height / 2),
+                   yaw=yaw)
+
+    def _recognised(self, box: Box, seg: _Segment, barcode: str | None) -> Box:
+        """The perceived case with what the manifest says of its product."""
+        known = self.sizes.get(barcode) if barcode else None
+        fit = seg.fit
+        if known is None or fit is None:
+            return box.model_copy(update={"barcode": barcode})
+        kx, ky, kz = known.size
+        top = box.center[2] + box.size[2] / 2
+        if fit.front_only:
+            # the side along the face is the one nearer the width seen
+            width = float(fit.footprint[1])
+            along, depth = (ky, kx) if abs(ky - width) <= abs(kx - width) else (kx, ky)
+            into = np.array([math.cos(fit.yaw), math.sin(fit.yaw)])
+            centre = fit.center_xy + into * depth / 2
+            yaw, ext = canonical(fit.yaw, np.array([depth, along]))
+        else:
+            ext, shift = lay_footprint(fit.footprint, fit.occluded, (kx, ky))
+            yaw = fit.yaw
+            c, s_ = math.cos(yaw), math.sin(yaw)
+            centre = fit.center_xy + shift[0] * np.array([c, s_]) + shift[1] * np.array([-s_, c])
+        return box.model_copy(update={
+            "barcode": barcode,
+            "weight": known.weight,
+            "size": (float(ext[0]), float(ext[1]), float(kz)),
+            "center": (float(centre[0]), float(centre[1]), top - kz / 2),
+            "yaw": float(yaw),
+        })
+
+    def _silhouette(self, box: Box) -> int:
+        corners = _box_corners(box)
         uv, front = self.camera.project(corners)
         if not np.all(front):
             return 0
-        return _polygon_pixels(_hull(uv), self.camera.width, self.camera.height)
+        return _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
 
-    def _front(self, box: Box, mask: np.ndarray, frame: RGBDFrame) -> tuple[int, int]:
-        """(visible, unoccluded) pixels of the front face; (0, 0) when it faces away."""
+    def _front(self, box: Box, points: np.ndarray) -> tuple[int, int]:
+        """(seen, unoccluded) pixels of the perceived front face; (0, 0) when it faces away."""
         name = front_face(box)
         centre, normal, (hw, hh) = box_faces(box)[name]
         to_cam = np.asarray(self.camera.position) - centre
@@ -278,12 +471,10 @@ class VisionSystem:
         uv, front = self.camera.project(quad)
         if not np.all(front):
             return 0, 0
-        expected = _polygon_pixels(_hull(uv), self.camera.width, self.camera.height)
-        vs, us = np.nonzero(mask)
-        if len(us) == 0:
+        expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
+        if len(points) == 0:
             return 0, expected
-        pts = self.camera.unproject(us.astype(float), vs.astype(float), frame.depth_buffer[vs, us])
-        rel = pts - centre
+        rel = points - centre
         tol = self.face_tol
         on_face = (
             (np.abs(rel @ normal) < tol)
@@ -292,16 +483,56 @@ class VisionSystem:
         )
         return int(on_face.sum()), expected
 
-    def _perceived(self, state: Box, recognised: bool) -> Box:
-        centre = np.asarray(state.center, dtype=float)
-        yaw = state.yaw
-        if self.position_noise > 0:
-            centre = centre + self.rng.normal(0.0, self.position_noise, 3)
-        if self.yaw_noise > 0:
-            yaw = math.remainder(yaw + float(self.rng.normal(0.0, self.yaw_noise)), 2 * math.pi)
-        return state.model_copy(update={
-            "center": tuple(float(v) for v in centre),
-            "yaw": yaw,
-            "barcode": state.barcode if recognised else None,
-            "weight": state.weight if recognised else None,
-        })
+
+def _grow(mask: np.ndarray, px: int) -> np.ndarray:
+    """The mask grown by ``px`` pixels (a square dilation)."""
+    out = mask.copy()
+    for _ in range(px):
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        out = grown
+    return out
+
+
+def _hidden_sides(fit: BoxFit | None, box: Box | None) -> tuple[bool, bool, bool, bool]:
+    """The fit's hidden sides in the perceived case's frame (its depth, for a case seen
+    only from the front: the back is never seen)."""
+    if fit is None or box is None:
+        return (False, False, False, False)
+    if fit.front_only:
+        # the fitted frame's x runs into the face; the perceived case's may be turned
+        turned = abs(math.remainder(box.yaw - fit.yaw, math.pi)) > math.pi / 4
+        return (False, False, True, True) if turned else (True, True, False, False)
+    if abs(math.remainder(box.yaw - fit.yaw, math.pi / 2)) > 1e-6:
+        return (False, False, False, False)
+    turns = round((box.yaw - fit.yaw) / (math.pi / 2)) % 4
+    h = fit.occluded
+    if turns % 2 == 0:
+        return h
+    return (h[2], h[3], h[0], h[1])
+
+
+def _bottom_edge(pts: np.ndarray, us: np.ndarray, vs: np.ndarray, frame: RGBDFrame) -> float:
+    """The height of a segment's bottom edge: its lowest row of points less half the
+    height one image row spans there (on a side face seen at a slant, several cm)."""
+    z = pts[:, 2]
+    low = float(np.percentile(z, 0.5))
+    zimg = np.full(frame.depth.shape, np.nan)
+    zimg[vs, us] = z
+    pick = (z < low + 0.01) & (vs > 0)
+    gaps = zimg[vs[pick] - 1, us[pick]] - z[pick]
+    gaps = gaps[np.isfinite(gaps) & (gaps > 0)]
+    gap = float(np.clip(np.median(gaps), 0.0, 0.06)) if len(gaps) else 0.0
+    return low - gap / 2
+
+
+def _box_corners(box: Box) -> np.ndarray:
+    c = np.asarray(box.center, dtype=float)
+    half = np.asarray(box.size, dtype=float) / 2
+    cz, sz = math.cos(box.yaw), math.sin(box.yaw)
+    rot = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    signs = np.array([[sx, sy, s] for sx in (-1, 1) for sy in (-1, 1) for s in (-1, 1)])
+    return c + (signs * half) @ rot.T

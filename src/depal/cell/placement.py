@@ -15,7 +15,10 @@ from depal.cell.frames import Pose, rot_z
 from depal.cell.layout import Compartment
 from depal.selection.cases import GraspMode
 
-__all__ = ["place_spots", "upright_orientations"]
+__all__ = ["OPEN_TOP_RISE", "place_spots", "upright_orientations"]
+
+OPEN_TOP_RISE = 0.1
+"""How far (m) a stack in an open-top compartment may rise above the unit's top."""
 
 
 def place_spots(
@@ -56,7 +59,9 @@ def place_spots(
             ys |= {float(hi[1]) + gap + ext[1] / 2, float(lo[1]) - gap - ext[1] / 2}
     xs = {x for x in xs if abs(x) <= room[0] + 1e-9}
     ys = {y for y in ys if abs(y) <= room[1] + 1e-9}
-    top = np.inf if comp.open_top else half[2] - 0.02
+    # an open top still bounds a stack: what rises far above the unit falls off in transit
+    # and stands in the arm's way to the pallet's low far corners
+    top = half[2] + OPEN_TOP_RISE if comp.open_top else half[2] - 0.02
 
     def overlapping(x: float, y: float) -> list[tuple[np.ndarray, np.ndarray]]:
         lo = np.array([x - ext[0] / 2, y - ext[1] / 2]) - 0.005
@@ -70,8 +75,9 @@ def place_spots(
 
     on_floor = [(x, y) for x in xs for y in ys if not overlapping(x, y)]
     on_floor.sort(key=lambda xy: (round(xy[0], 4), -xy[1]))
+    # a case on the floor of an open-top compartment is held by its walls, however tall
     out = [(world(x, y, floor), clear_z) for x, y in on_floor
-           if floor + ext[2] <= top][:8]
+           if comp.open_top or floor + ext[2] <= top][:8]
     stacked = []
     for lo, hi in others if from_top else []:
         # centred over the case, or shifted away from the walls as far as its centre

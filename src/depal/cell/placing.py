@@ -17,6 +17,7 @@ import numpy as np
 from depal.cell.frames import Pose, rot_z
 from depal.cell.grasps import KR60GraspCheck, grasp_poses
 from depal.cell.kinematics import KR60, TCP_FRAMES
+from depal.cell.knowledge import Knowledge
 from depal.cell.layout import Compartment
 from depal.cell.placement import place_spots, upright_orientations
 from depal.cell.planning import CollisionScene
@@ -33,13 +34,14 @@ class PlacePlanner:
     """The placing half of the arm's planning, over the robot's own scene and IK."""
 
     def __init__(
-        self, cell: Cell, kr60: KR60, scene: CollisionScene, grasps: KR60GraspCheck, *,
-        seed: int, sync: Callable[[], None],
+        self, cell: Cell, kr60: KR60, scene: CollisionScene, grasps: KR60GraspCheck,
+        knowledge: Knowledge, *, seed: int, sync: Callable[[], None],
     ) -> None:
         self.cell = cell
         self.kr60 = kr60
         self.scene = scene
         self.grasps = grasps
+        self.knowledge = knowledge
         self.seed = seed
         self.sync = sync
         """Brings the scene up to date with the cell (the robot's)."""
@@ -53,7 +55,7 @@ class PlacePlanner:
         frame = TCP_FRAMES[mode]
         q_now = self.cell.arm()
         from_top = mode is GraspMode.VERTICAL and comp.open_top
-        around = [self.cell.corners(b) for b in self.cell.boxes if b != box_id]
+        around = [self.knowledge.corners(b) for b in self.knowledge.ids() if b != box_id]
         for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
                                                                   size)):
             spots = place_spots(comp, ext, around, from_top=from_top,

@@ -5,6 +5,11 @@ its free motions with OMPL in a collision scene of its own and its moves near ca
 straight Cartesian lines, then drives the cell; every skill is a generator of simulated
 seconds (``*_steps``) so that an executive can interleave it with other work and stop it
 safely between slices.
+
+What the skills know of the cases is :attr:`CellRobot.knowledge`
+(:class:`~depal.cell.knowledge.Knowledge`): the last perception, the cases the arm
+placed, the case it holds. The simulator's bodies are physics only: the arm's joints
+(its encoders) and the vacuum (whether the pad holds) are all it reads of them.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from depal.cell.escape import escape_path
 from depal.cell.frames import Pose, rot_z
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
+from depal.cell.knowledge import Believed, Knowledge
 from depal.cell.motion import MotionReport, Steps, complete
 from depal.cell.placing import PlacePlanner
 from depal.cell.planning import (
@@ -33,7 +39,7 @@ from depal.cell.planning import (
     time_parameterise,
 )
 from depal.cell.world import Cell
-from depal.selection.cases import GraspMode
+from depal.selection.cases import Box, GraspMode
 
 __all__ = ["CellRobot"]
 
@@ -98,7 +104,7 @@ class _Took:
 class CellRobot:
     """The KR60's skills in a :class:`Cell`: the motions behind the ``kr60_*`` primitives.
 
-    Each skill plans in its own :class:`CollisionScene` (synced with the simulator's cases
+    Each skill plans in its own :class:`CollisionScene` (synced with :attr:`knowledge`
     before each plan), drives the result in the cell, and reports simulated and planning
     time. Free motions run at ``speed`` × the joint limits; straight moves near cases at
     most ``fine_speed``. Seeds: every IK restart and OMPL query draws from ``seed`` and a
@@ -134,8 +140,9 @@ class CellRobot:
             lower[i], upper[i] = max(lower[i], -1.5 * math.pi), min(upper[i], 1.5 * math.pi)
         self.planner = JointPlanner(self.scene, lower, upper, settings)
         self.grasps = KR60GraspCheck(self.kr60, self.scene, seed=seed)
-        self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, seed=seed,
-                                    sync=self._sync)
+        self.knowledge = Knowledge()
+        self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, self.knowledge,
+                                    seed=seed, sync=self._sync)
         self.speed = speed
         self.fine_speed = min(speed, fine_speed)
         self.seed = seed
@@ -146,6 +153,8 @@ class CellRobot:
         self.motion: _Motion | None = None
         """The motion under way between two slices (None at rest)."""
         self._pending: tuple[str, GraspSolution] | None = None
+        self._target: Box | None = None
+        """The case approached, as perceived then."""
         self._approached: tuple[str, GraspSolution] | None = None
         self._took: _Took | None = None
         self._insert: np.ndarray | None = None
@@ -159,16 +168,44 @@ class CellRobot:
         return self.seed * 100_003 + self.queries
 
     def _sync(self) -> None:
-        held = self.cell.held.box if self.cell.held is not None else None
-        self.scene.set_bodies(self.cell.body_specs(exclude=[held] if held else []))
+        """The planning scene from what the cell believes (and the vacuum: a case lost)."""
+        know = self.knowledge
+        if self.cell.held is None and know.held is not None:
+            know.let_go()  # the vacuum says the pad holds nothing
+        self.scene.set_bodies(know.body_specs())
+        held = know.held
         if held is None:
             self.scene.clear_held()
         elif not self.scene.holding:
-            h = self.cell.held
-            assert h is not None
-            off = h.tcp_to_box
-            self.scene.set_held(self.cell.specs[held].size, TCP_FRAMES[h.mode],
+            off = held.tcp_to_box
+            self.scene.set_held(held.size, TCP_FRAMES[held.mode],
                                 (off.translation, off.quaternion))
+
+    def look(self, vision: object | None = None) -> None:
+        """Perceive the pallet now (a default vision system of the cell when none is given)."""
+        from depal.cell.perception import VisionSystem
+
+        v = vision if isinstance(vision, VisionSystem) else VisionSystem.for_cell(
+            self.cell, seed=self.seed)
+        v.update(self.cell, self.knowledge)
+
+    def _tcp(self, mode: GraspMode) -> Pose:
+        """The TCP's pose from the joint encoders."""
+        return self.kr60.fk(self.cell.arm(), TCP_FRAMES[mode])
+
+    def _held_now(self) -> Believed:
+        """The held case where the cell believes it is now (the TCP from the encoders)."""
+        return self.knowledge.held_at(self._tcp(self.knowledge.held.mode))  # type: ignore[union-attr]
+
+    def _let_go_here(self, onto_pallet: bool) -> None:
+        """The pad lets go: the case stands where the TCP held it (on the pallet, or placed)."""
+        if (h := self.knowledge.held) is not None:
+            (self.knowledge.put_back if onto_pallet else self.knowledge.place)(self._tcp(h.mode))
+
+    def _corners(self, box_id: str) -> np.ndarray:
+        h = self.knowledge.held
+        held = h is not None and h.box.id == box_id
+        return self._held_now().corners() if held else self.knowledge.corners(box_id)
 
     def _free(self, paths: list[np.ndarray]) -> Trajectory:
         return time_parameterise(paths, self.kr60.vmax, self.speed)
@@ -299,7 +336,10 @@ class CellRobot:
         if self.cell.held is not None:
             return report.fail(f"holding {self.cell.held.box}")
         self._sync()
-        box = self.cell.box_state(box_id)
+        box: Box | None = self.knowledge.pallet.get(box_id)
+        if box is None:
+            return report.fail(f"{box_id} is not perceived")
+        self._target = box
         modes = [GraspMode(mode)] if mode is not None else list(GraspMode)
         q_now = self.cell.arm()
         sol = None
@@ -342,6 +382,9 @@ class CellRobot:
         if not attempt.ok:
             return report.fail(attempt.reason or "grasp failed")
         self._pending = None
+        # what the pad holds is the case as perceived, at the TCP the encoders give
+        assert self._target is not None and self._target.id == box_id
+        self.knowledge.hold(self._target, self._tcp(sol.target.mode), sol.target.mode)
         yield from self._wait(self.SUCTION_S)
         # the case starts on its support, maybe against neighbours (within the scene's
         # margin): sliding along them while lifting is not a collision
@@ -353,8 +396,9 @@ class CellRobot:
         if sol.target.mode is GraspMode.VERTICAL:
             # a straight rise cannot hit a case standing beside this one, however close:
             # only the scene's safety margin would say so
-            ignore = ignore | self.scene.box_bodies(self._beside(box_id))
-            rise = self._clearance(box_id) if lift is None else lift
+            corners = self._corners(box_id)
+            ignore = ignore | self.scene.box_bodies(self.knowledge.beside(box_id, corners))
+            rise = self.knowledge.clearance(box_id, corners) if lift is None else lift
             # clear of the neighbours' tops; less where the arm cannot rise that far (the
             # free motion that follows keeps clear of them anyway)
             rises = [rise] + [r for r in (0.15, 0.05) if r < rise] if lift is None else [rise]
@@ -362,7 +406,7 @@ class CellRobot:
         else:
             # off the support, then out of the row: its whole depth and 5 cm more, so that
             # nothing overhanging is in the way; less when the arm cannot fold that far
-            depth = float(np.ptp(self.cell.corners(box_id) @ sol.target.approach))
+            depth = float(np.ptp(self._corners(box_id) @ sol.target.approach))
             up = np.array([0.0, 0.0, 0.015])
             pulls = [depth + 0.05, 0.2, 0.12] if lift is None else [lift]
             # out of the row, then up where that is free: a case pulled from under an
@@ -399,36 +443,6 @@ class CellRobot:
                 return lines
         return None
 
-    def _beside(self, box_id: str, overlap: float = 0.01) -> list[str]:
-        """The cases whose footprints overlap this one's by less than ``overlap`` (m) in x
-        or y: side by side, so a vertical move of it passes them."""
-        corners = self.cell.corners(box_id)
-        lo, hi = corners.min(axis=0)[:2], corners.max(axis=0)[:2]
-        out = []
-        for other in self.cell.boxes:
-            if other == box_id:
-                continue
-            oc = self.cell.corners(other)
-            olo, ohi = oc.min(axis=0)[:2], oc.max(axis=0)[:2]
-            if np.any(np.minimum(hi, ohi) - np.maximum(lo, olo) < overlap):
-                out.append(other)
-        return out
-
-    def _clearance(self, box_id: str) -> float:
-        """How far to lift: above the tops of the neighbouring cases, 5 cm at least."""
-        corners = self.cell.corners(box_id)
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
-        top = lo[2]
-        for other in self.cell.boxes:
-            if other == box_id:
-                continue
-            oc = self.cell.corners(other)
-            olo, ohi = oc.min(axis=0), oc.max(axis=0)
-            near = np.all(olo[:2] < hi[:2] + 0.05) and np.all(ohi[:2] > lo[:2] - 0.05)
-            if near:
-                top = max(top, float(ohi[2]))
-        return float(min(0.6, max(0.05, top - lo[2] + 0.03)))
-
     # -- after a failed grasp: let go and back away ---------------------------------------------
 
     @_skill
@@ -442,6 +456,7 @@ class CellRobot:
         self._pending = None
         self._took = None
         if self.cell.held is not None:
+            self._let_go_here(onto_pallet=True)
             suction.release(self.cell)
             self.scene.clear_held()
             yield from self._wait(self.SUCTION_S)
@@ -473,16 +488,17 @@ class CellRobot:
             return report.fail("nothing held")
         r = self.cell.layout.reader
         self._sync()
-        box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
+        believed = self._held_now()
+        box_now = believed.pose
         frame = TCP_FRAMES[held.mode]
-        corners = self.cell.corners(held.box)
+        corners = believed.corners()
         h = float(corners[:, 2].max() - corners[:, 2].min())
         centre = np.array([r.center[0], r.center[1], r.window_z + 0.1 + h / 2])
         q_now = self.cell.arm()
         yaws = (0.0, math.pi / 2, -math.pi / 2, math.pi, math.pi / 4, -math.pi / 4)
         for k, yaw in enumerate(yaws):
             case = Pose(rot_z(yaw) @ box_now.rotation, centre)
-            tcp = case @ held.tcp_to_box.inverse()
+            tcp = case @ self.knowledge.held.tcp_to_box.inverse()  # type: ignore[union-attr]
             for q in self.placing.ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
                 yield from self._move(report, q)
                 if report.ok:
@@ -517,9 +533,10 @@ class CellRobot:
         if comp is None:
             return report.fail(f"no compartment {compartment}")
         self._sync()
-        size = np.array(self.cell.specs[held.box].size)
-        box_now = Pose.from_quaternion(*self.cell.box_pose(held.box))
-        options = self.placing.options(held.mode, held.tcp_to_box, box_now, size, comp,
+        believed = self._held_now()
+        size = np.array(believed.size)
+        tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
+        options = self.placing.options(held.mode, tcp_to_box, believed.pose, size, comp,
                                       held.box)
         fitted = False
         for option in options:
@@ -552,6 +569,7 @@ class CellRobot:
     def _drop(self, report: MotionReport) -> Iterator[float]:
         """The suction fails: the case falls from where it is, the arm brakes, all settles."""
         suction.release(self.cell)
+        self.knowledge.let_go()
         self.scene.clear_held()
         self._took = None
         self._approached = None
@@ -573,6 +591,7 @@ class CellRobot:
         report = MotionReport(True)
         if self.cell.held is None:
             return report.fail("nothing held")
+        self._let_go_here(onto_pallet=False)
         suction.release(self.cell)
         self.scene.clear_held()
         self._took = None
@@ -609,6 +628,7 @@ class CellRobot:
             if report.ok:
                 for line in reversed(took.lines):
                     yield from self._drive(report, self._fine(line[::-1]), physics=True)
+                self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
                 self.scene.clear_held()
                 yield from self._wait(self.SUCTION_S)
@@ -620,6 +640,7 @@ class CellRobot:
                     yield from self._drive(report, self._fine(back), physics=False)
                 return report
         suction.release(self.cell)
+        self.knowledge.let_go()
         self.scene.clear_held()
         yield from self._wait(self.SUCTION_S)
         yield from self._settle(3.0)

@@ -35,6 +35,10 @@ __all__ = [
     "quat_matrix",
 ]
 
+TOOL_LINKS = frozenset(
+    {"flange", "gripper", "pad_vertical", "pad_horizontal", "tcp_vertical", "tcp_horizontal"})
+"""The links of the gripper (in robots/kr60.urdf): what the payload carries besides the case."""
+
 
 BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
@@ -95,6 +99,9 @@ class Cell:
         self.robot = load_robot(c, self.layout, self.static)
         self.joints = self.robot.joints
         self.links = self.robot.links
+        self.tool_mass = float(sum(c.getDynamicsInfo(self.robot.body, idx)[0]
+                                   for name, idx in self.links.items() if name in TOOL_LINKS))
+        """The gripper's mass (kg): what the payload carries besides the case."""
         self.rng = np.random.default_rng(seed)
         self.time = 0.0
         self.boxes: dict[str, int] = {}

@@ -1,0 +1,342 @@
+"""A case's pose and size from the 3-D points of its image segment: top face, then what is under it.
+
+Pure numpy, no simulator. The perception module back-projects each segment's depth
+pixels to robot-frame points; this module turns them into a box:
+
+1. **Top face.** The points within a band under the segment's highest dense level are
+   the top face; its height is their median z (cases stand upright on a level pallet, so
+   the plane is horizontal; the band absorbs the depth noise).
+2. **Oriented rectangle.** A minimum-area rectangle of the top points gives a first yaw;
+   it is refined by fitting a straight line to the outermost point of each row of points
+   along each of the four sides, and the sides are placed at the median of those
+   outermost points plus half the sampling step (pixel centres lie inside the face).
+3. **Occluded sides.** A side whose neighbourhood in the image is covered by something
+   nearer the camera (another case standing higher) gives only a lower bound on the
+   footprint; once the case is recognised its size from the manifest is laid from the
+   sides that were seen.
+4. **Height.** The depth image never shows a case's bottom when something stands in
+   front of it; a case rests on the highest surface under its footprint that is below
+   every point seen of it — the pallet, or the top of a case seen under it.
+
+A segment that shows no top face (a case under another, seen only from the front) is
+fitted from its front face: the face plane gives the yaw and the front, the points'
+extent the width and height; its depth is unknown until recognised.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "BoxFit",
+    "canonical",
+    "fit_front",
+    "fit_top",
+    "hull",
+    "lay_footprint",
+    "min_area_rect",
+    "rect_corners",
+]
+
+MAX_TURN_DEG = 8.0
+"""How far (degrees) the refined yaw may turn from the min-area rectangle's."""
+
+
+@dataclass(frozen=True, slots=True)
+class BoxFit:
+    """What one segment says about its case (robot frame, m, rad)."""
+
+    center_xy: np.ndarray
+    yaw: float
+    """Of the footprint's first axis, in (−π/4, π/4] (a rectangle has no other meaning);
+    for a front-only fit, its +x points into the front face."""
+    footprint: np.ndarray
+    """Extents along the yaw's x and y axes."""
+    top_z: float
+    lowest_z: float
+    """The lowest point seen of the case: its bottom is no higher."""
+    top_points: int
+    front_only: bool = False
+    occluded: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    """Sides whose extent is a lower bound: (−x, +x, −y, +y) of the fitted frame."""
+    step: float = 0.0
+    """The sampling step on the face (m per pixel)."""
+    bottom_seen: bool = False
+    """Whether ``lowest_z`` is the case's bottom edge (nothing in front hides it)."""
+
+
+def hull(points: np.ndarray) -> np.ndarray:
+    """Convex hull (monotone chain) of 2-D points, counter-clockwise."""
+    pts = np.unique(np.asarray(points, dtype=float), axis=0)
+    if len(pts) <= 2:
+        return pts
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    pts = pts[order]
+
+    def chain(seq: np.ndarray) -> list[np.ndarray]:
+        out: list[np.ndarray] = []
+        for pt in seq:
+            while len(out) >= 2 and (
+                (out[-1][0] - out[-2][0]) * (pt[1] - out[-2][1])
+                - (out[-1][1] - out[-2][1]) * (pt[0] - out[-2][0])
+            ) <= 0:
+                out.pop()
+            out.append(pt)
+        return out
+
+    lower, upper = chain(pts), chain(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _outline(points: np.ndarray, bins: int = 64) -> np.ndarray:
+    """The points that can be on the hull: per column and per row of a grid, the extremes."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 4 * bins:
+        return pts
+    keep = np.zeros(len(pts), dtype=bool)
+    for axis in (0, 1):
+        other = pts[:, 1 - axis]
+        span = float(np.ptp(other)) or 1.0
+        rows = np.minimum((other - other.min()) / span * bins, bins - 1).astype(np.int64)
+        order = np.lexsort((pts[:, axis], rows))
+        r = rows[order]
+        first = np.flatnonzero(np.r_[True, r[1:] != r[:-1]])
+        last = np.r_[first[1:], len(order)] - 1
+        keep[order[first]] = True
+        keep[order[last]] = True
+    return pts[keep]
+
+
+def min_area_rect(points: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+    """(centre, yaw, extents) of the smallest rectangle around 2-D points (rotating calipers)."""
+    h = hull(_outline(points))
+    if len(h) < 3:
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        return (lo + hi) / 2, 0.0, hi - lo
+    best: tuple[float, float, np.ndarray, np.ndarray] | None = None
+    edges = np.roll(h, -1, axis=0) - h
+    for ex, ey in edges:
+        yaw = math.atan2(ey, ex)
+        c, s = math.cos(yaw), math.sin(yaw)
+        local = h @ np.array([[c, -s], [s, c]])
+        lo, hi = local.min(axis=0), local.max(axis=0)
+        area = float(np.prod(hi - lo))
+        if best is None or area < best[0]:
+            best = (area, yaw, lo, hi)
+    assert best is not None
+    _, yaw, lo, hi = best
+    c, s = math.cos(yaw), math.sin(yaw)
+    centre = np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
+    return centre, yaw, hi - lo
+
+
+def _rot(yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def canonical(yaw: float, ext: np.ndarray) -> tuple[float, np.ndarray]:
+    """The same rectangle (yaw, extents along its axes) with its yaw in (−π/4, π/4]."""
+    ext = np.asarray(ext, dtype=float)
+    while yaw > math.pi / 4:
+        yaw -= math.pi / 2
+        ext = ext[::-1]
+    while yaw <= -math.pi / 4:
+        yaw += math.pi / 2
+        ext = ext[::-1]
+    return yaw, ext
+
+
+def _row_extremes(local: np.ndarray, axis: int, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per row across ``axis`` (rows ``step`` wide), the least and greatest coordinate along
+    ``axis``: the face's two boundaries in that row. Corner rows are left out."""
+    other = local[:, 1 - axis]
+    rows = np.floor((other - other.min()) / step).astype(np.int64)
+    n = int(rows.max()) + 1
+    lo = np.full(n, np.inf)
+    hi = np.full(n, -np.inf)
+    np.minimum.at(lo, rows, local[:, axis])
+    np.maximum.at(hi, rows, local[:, axis])
+    keep = np.isfinite(lo)
+    lo, hi = lo[keep], hi[keep]
+    trim = max(1, len(lo) // 12)  # at the corners the outermost point is on the next side
+    return (lo[trim:-trim], hi[trim:-trim]) if len(lo) > 2 * trim + 2 else (lo, hi)
+
+
+def _edge_support(local: np.ndarray, step: float) -> tuple[float, np.ndarray]:
+    """How well the rows' outermost points lie on four straight sides — the count within
+    half a step of each side's median, less their mean deviation in steps — and the
+    sides' positions ((low, high) per axis)."""
+    score = 0.0
+    sides = np.zeros((2, 2))
+    for axis in (0, 1):
+        for j, ends in enumerate(_row_extremes(local, axis, 2 * step)):
+            if len(ends) == 0:
+                continue
+            mid = float(np.median(ends))
+            sides[axis, j] = mid
+            dev = np.abs(ends - mid) / step
+            near = dev <= 0.5
+            score += float(near.sum()) - float(dev[near].sum()) / max(int(near.sum()), 1)
+    return score, sides
+
+
+def _refine(top: np.ndarray, centre: np.ndarray, yaw: float, step: float
+            ) -> tuple[np.ndarray, float, np.ndarray]:
+    """The yaw whose four sides hold the most rows' outermost points, then the sides at
+    their medians. A partly hidden face has a slanted or ragged boundary where it is
+    hidden; the sides that were seen are straight, and they win the vote."""
+    best: tuple[float, float, np.ndarray] | None = None
+    for grid in (np.radians(np.arange(-MAX_TURN_DEG, MAX_TURN_DEG + 1e-9, 1.0)),
+                 np.radians(np.arange(-1.0, 1.0 + 1e-9, 0.2))):
+        base = yaw if best is None else best[1]
+        for d in grid:
+            local = (top - centre) @ _rot(base + d)
+            count, sides = _edge_support(local, step)
+            if best is None or count > best[0]:
+                best = (count, base + d, sides)
+    assert best is not None
+    _, yaw, sides = best
+    centre = centre + _rot(yaw) @ sides.mean(axis=1)
+    return centre, yaw, sides[:, 1] - sides[:, 0] + step  # pixel centres lie inside
+
+
+def fit_top(
+    points: np.ndarray,
+    *,
+    band: float = 0.02,
+    min_top: int = 30,
+    min_side: float = 0.08,
+    occluded: Callable[[np.ndarray, float], np.ndarray] | None = None,
+) -> BoxFit | None:
+    """The box seen from above, or None when too little of a top face shows.
+
+    ``points`` are the segment's robot-frame points (n, 3). ``occluded(samples, top_z)``,
+    given 2-D points just outside a side, says for each whether the image shows
+    something nearer the camera there (the side is hidden, not an edge).
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < min_top:
+        return None
+    z = pts[:, 2]
+    # the highest level holding a tenth of the points (a few stray high points are noise)
+    z_sorted = np.sort(z)[::-1]
+    level = z_sorted[min(len(z_sorted) - 1, max(min_top // 3, len(z_sorted) // 50))]
+    top_mask = np.abs(z - level) < band
+    top = pts[top_mask]
+    if len(top) < min_top:
+        return None
+    top_z = float(np.median(top[:, 2]))
+    top_mask = np.abs(z - top_z) < band
+    top = pts[top_mask]
+    xy = top[:, :2]
+    centre, yaw, ext = min_area_rect(xy)
+    area = max(float(np.prod(ext)), 1e-6)
+    step = math.sqrt(area / len(xy))
+    centre, yaw, ext = _refine(xy, centre, yaw, step)
+    yaw, ext = canonical(yaw, ext)
+    if min(ext) < min_side:
+        return None  # a sliver of a top face: the front tells more
+    hidden = (False, False, False, False)
+    if occluded is not None:
+        hidden = _hidden_sides(centre, yaw, ext, step, top_z, occluded)
+    lowest = float(np.percentile(z, 0.5)) - step / 2
+    return BoxFit(centre, yaw, ext, top_z, lowest, len(top), False, hidden, step)
+
+
+def _hidden_sides(
+    centre: np.ndarray, yaw: float, ext: np.ndarray, step: float, top_z: float,
+    occluded: Callable[[np.ndarray, float], np.ndarray],
+) -> tuple[bool, bool, bool, bool]:
+    rot = _rot(yaw)
+    out = []
+    for axis in (0, 1):
+        for sign in (-1.0, 1.0):
+            other = 1 - axis
+            along = np.linspace(-0.35, 0.35, 7) * ext[other]
+            local = np.zeros((len(along), 2))
+            local[:, axis] = sign * (ext[axis] / 2 + 2.5 * step + 0.005)
+            local[:, other] = along
+            samples = centre + local @ rot.T
+            out.append(bool(np.mean(occluded(samples, top_z)) >= 0.5))
+    return (out[0], out[1], out[2], out[3])
+
+
+def fit_front(points: np.ndarray, *, min_points: int = 30) -> BoxFit | None:
+    """The box seen only from the side: its front face's plane, width and height.
+
+    ``center_xy`` is then the front face's centre, not the box's (its depth is unknown).
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < min_points:
+        return None
+    xy = pts[:, :2]
+    # the face toward the robot: the points nearest it, then the inliers of their line
+    face = xy[xy[:, 0] <= np.percentile(xy[:, 0], 10) + 0.03]
+    for _ in range(2):
+        mean = face.mean(axis=0)
+        _, _, vt = np.linalg.svd(face - mean, full_matrices=False)
+        along = vt[0]
+        normal = np.array([-along[1], along[0]])
+        if normal[0] > 0:
+            normal = -normal  # outward, toward the robot
+        dist = (xy - mean) @ normal
+        face = xy[np.abs(dist) < 0.01]
+        if len(face) < min_points // 2:
+            return None
+    offsets = (face - mean) @ along
+    lo, hi = float(offsets.min()), float(offsets.max())
+    height = float(np.ptp(pts[:, 2]))
+    step = math.sqrt(max((hi - lo) * height, 1e-6) / len(face))
+    centre = mean + along * (lo + hi) / 2
+    yaw = math.atan2(-normal[1], -normal[0])  # the fitted frame's +x points into the face
+    # pixel centres lie half a step inside the bottom edge (the top edge often shows a rim)
+    top, low = (float(v) for v in np.percentile(pts[:, 2], [99.5, 0.5]))
+    return BoxFit(centre, yaw, np.array([0.0, hi - lo + step]), top,
+                  low - step / 2, 0, True, (False, False, False, False), step)
+
+
+def rect_corners(centre: np.ndarray, yaw: float, ext: np.ndarray) -> np.ndarray:
+    """The four corners (4, 2) of a rectangle."""
+    half = np.asarray(ext) / 2
+    local = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * half
+    return np.asarray(centre) + local @ _rot(yaw).T
+
+
+def lay_footprint(
+    seen: np.ndarray, hidden: tuple[bool, bool, bool, bool], known: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """A known footprint laid over one seen in part: (extents, shift of the centre), both
+    along the seen rectangle's axes.
+
+    Of the two ways to turn the known footprint, the one that fits what was seen: an
+    extent seen whole must match, one with a hidden side is only a lower bound. A short
+    extent grows away from the side that was seen (centred when both or neither hid).
+    """
+    mx, my = (float(v) for v in seen)
+    part = (hidden[0] or hidden[1], hidden[2] or hidden[3])
+
+    def misfit(ax: float, ay: float) -> float:
+        out = 0.0
+        for side, got, partial in ((ax, mx, part[0]), (ay, my, part[1])):
+            out += 10 * max(0.0, got - side - 0.02)
+            out += (0.1 if partial else 1.0) * abs(side - got)
+        return out
+
+    kx, ky = known
+    ext = np.array([ky, kx] if misfit(ky, kx) < misfit(kx, ky) else [kx, ky], dtype=float)
+    shift = np.zeros(2)
+    for axis in (0, 1):
+        short = ext[axis] - (mx, my)[axis]
+        if short <= 0.01:
+            continue
+        neg, pos = hidden[2 * axis], hidden[2 * axis + 1]
+        if neg and not pos:
+            shift[axis] = -short / 2
+        elif pos and not neg:
+            shift[axis] = short / 2
+    return ext, shift

@@ -1,0 +1,251 @@
+"""What the cell believes is where: the cases its camera perceived, the cases it placed, the case
+it holds, and what the depth image shows that no perceived case explains.
+
+The planning scene, the grasp, lift and place decisions read this, never the simulator:
+
+- *on the pallet*: the last perception's cases (pose and size as vision fitted them);
+- *held*: from the grasp on, the case's believed pose in the TCP frame (the perceived
+  pose against the TCP pose the joint encoders give); its size is refined when the
+  manifest is read for its barcode;
+- *placed*: where the cell let a case go (the TCP pose at release, times the held pose);
+  a trolley exchanged takes its cases with it;
+- *unexplained*: columns of a coarse height field over whatever the depth image showed
+  that no perceived case explains (a case too hidden to fit, something fallen), as
+  obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from depal.cell.box_fit import lay_footprint
+from depal.cell.frames import Pose, rot_z
+from depal.selection.cases import Box, GraspMode
+
+__all__ = ["Believed", "Knowledge", "products"]
+
+BodySpec = tuple[Sequence[float], Sequence[float], Sequence[float]]
+
+_SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+
+
+def products(manifest: Iterable[Box]) -> dict[str, Box]:
+    """Barcode → the manifest's case for it, for every barcode whose cases agree in size
+    (a barcode names a product, and a product one size; where the manifest disagrees,
+    a read barcode tells nothing of the size)."""
+    out: dict[str, Box] = {}
+    mixed: set[str] = set()
+    for b in manifest:
+        if not b.barcode or b.barcode in mixed:
+            continue
+        have = out.get(b.barcode)
+        if have is None:
+            out[b.barcode] = b
+        elif not np.allclose(sorted(have.size[:2]), sorted(b.size[:2]), atol=0.01) or abs(
+                have.size[2] - b.size[2]) > 0.01:
+            mixed.add(b.barcode)
+            del out[b.barcode]
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class Believed:
+    """A case as the cell believes it: its size and pose (robot frame)."""
+
+    size: tuple[float, float, float]
+    pose: Pose
+
+    @staticmethod
+    def of(box: Box) -> Believed:
+        return Believed(tuple(box.size), Pose(rot_z(box.yaw), np.asarray(box.center, float)))
+
+    def corners(self) -> np.ndarray:
+        half = np.asarray(self.size, dtype=float) / 2
+        return self.pose.translation + (_SIGNS * half) @ self.pose.rotation.T
+
+    def spec(self) -> BodySpec:
+        return (self.size, tuple(float(v) for v in self.pose.translation),
+                tuple(float(v) for v in self.pose.quaternion))
+
+    def as_box(self, box_id: str, **fields: object) -> Box:
+        """As a pallet case (upright: the yaw of its rotation about z)."""
+        rot = self.pose.rotation
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        return Box(id=box_id, size=self.size,
+                   center=tuple(float(v) for v in self.pose.translation), yaw=yaw,
+                   **fields)  # type: ignore[arg-type]
+
+
+@dataclass(slots=True)
+class HeldBelief:
+    box: Box
+    """As perceived when taken (barcode and weight once known)."""
+    mode: GraspMode
+    tcp_to_box: Pose
+    size: tuple[float, float, float]
+    hidden: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    """Sides (−x, +x, −y, +y of the case) vision did not see whole."""
+
+
+class Knowledge:
+    """The cell's beliefs, per this module's docstring."""
+
+    def __init__(self) -> None:
+        self.pallet: dict[str, Box] = {}
+        self.hidden: dict[str, tuple[bool, bool, bool, bool]] = {}
+        """Per perceived case, the sides of its footprint the camera did not see whole."""
+        self.placed: dict[str, Believed] = {}
+        self.held: HeldBelief | None = None
+        self.columns: list[Believed] = []
+        self.observations = 0
+        self.manifest: dict[str, Box] = {}
+        """Barcode → the manifest's case: what a barcode read tells of the held case."""
+
+    # -- from the camera ---------------------------------------------------------------------
+
+    def observe(
+        self, boxes: Iterable[Box], columns: Iterable[Believed] = (),
+        hidden: Mapping[str, tuple[bool, bool, bool, bool]] | None = None,
+    ) -> None:
+        """A new perception: the pallet is what it shows (held and placed cases aside)."""
+        skip = set(self.placed) | ({self.held.box.id} if self.held is not None else set())
+        self.pallet = {b.id: b for b in boxes if b.id not in skip}
+        self.hidden = {k: v for k, v in (hidden or {}).items() if k in self.pallet}
+        self.columns = list(columns)
+        self.observations += 1
+
+    # -- from the arm's own actions ------------------------------------------------------------
+
+    def hold(self, box: Box, tcp: Pose, mode: GraspMode) -> None:
+        """The pad of ``mode`` holds ``box`` (as perceived when approached), its TCP at ``tcp``."""
+        self.pallet.pop(box.id, None)
+        pose = Believed.of(box).pose
+        self.held = HeldBelief(box, GraspMode(mode), tcp.inverse() @ pose, tuple(box.size),
+                               self.hidden.pop(box.id, (False, False, False, False)))
+
+    def learn_barcode(self, barcode: str) -> None:
+        """The reader read the held case's barcode: the manifest tells its size and weight."""
+        h = self.held
+        known = self.manifest.get(barcode)
+        if h is None:
+            return
+        h.box = h.box.model_copy(update={
+            "barcode": barcode, "weight": known.weight if known else h.box.weight})
+        if known is not None:
+            self.learn_size(known.size)
+
+    def learn_size(self, size: Sequence[float]) -> None:
+        """The held case's true size (from the manifest, its barcode read).
+
+        The face the pad holds stays where it is (the case grows away from it), its top
+        stays where it is, and a footprint side seen short grows away from the side the
+        camera saw whole.
+        """
+        h = self.held
+        if h is None:
+            return
+        rot = h.tcp_to_box.rotation  # the case's axes in the TCP frame
+        into = rot.T @ np.array([0.0, 0.0, 1.0])  # the approach, in the case's axes
+        along = int(np.argmax(np.abs(into)))
+        old = np.asarray(h.size, dtype=float)
+        ext, lay = lay_footprint(old[:2], h.hidden, (float(size[0]), float(size[1])))
+        new = np.array([ext[0], ext[1], float(size[2])])
+        shift = np.zeros(3)
+        for axis in range(3):
+            grow = new[axis] - old[axis]
+            if axis == along:
+                shift[axis] = math.copysign(grow / 2, into[axis])
+            elif axis == 2:
+                shift[axis] = -grow / 2
+            else:
+                shift[axis] = lay[axis]
+        h.tcp_to_box = Pose(rot, h.tcp_to_box.translation + rot @ shift)
+        h.size = (float(new[0]), float(new[1]), float(new[2]))
+
+    def held_at(self, tcp: Pose) -> Believed:
+        """The held case as the cell believes it, the TCP at ``tcp``."""
+        assert self.held is not None
+        return Believed(self.held.size, tcp @ self.held.tcp_to_box)
+
+    def place(self, tcp: Pose) -> None:
+        """The held case is let go with the TCP at ``tcp``: it stands there now."""
+        h = self.held
+        if h is None:
+            return
+        self.placed[h.box.id] = Believed(h.size, tcp @ h.tcp_to_box)
+        self.held = None
+
+    def put_back(self, tcp: Pose) -> None:
+        """The held case is set down on the pallet again (the next perception will say where)."""
+        h = self.held
+        if h is None:
+            return
+        self.pallet[h.box.id] = Believed(h.size, tcp @ h.tcp_to_box).as_box(
+            h.box.id, barcode=h.box.barcode, weight=h.box.weight)
+        self.held = None
+
+    def let_go(self) -> None:
+        """The case fell: where it lies, only the camera can tell."""
+        self.held = None
+
+    def forget(self, box_ids: Iterable[str]) -> None:
+        """Cases that left the cell (a trolley exchanged)."""
+        for b in box_ids:
+            self.placed.pop(b, None)
+            self.pallet.pop(b, None)
+
+    # -- what the planner reads ------------------------------------------------------------
+
+    def believed(self, box_id: str) -> Believed | None:
+        if box_id in self.pallet:
+            return Believed.of(self.pallet[box_id])
+        return self.placed.get(box_id)
+
+    def corners(self, box_id: str) -> np.ndarray:
+        b = self.believed(box_id)
+        if b is None:
+            raise KeyError(f"{box_id} is not known")
+        return b.corners()
+
+    def ids(self) -> list[str]:
+        """Every case believed to stand somewhere (pallet and placed)."""
+        return list(self.pallet) + list(self.placed)
+
+    def body_specs(self) -> dict[str, BodySpec]:
+        """Every obstacle believed (the held case aside), for a collision scene."""
+        out = {k: Believed.of(b).spec() for k, b in self.pallet.items()}
+        out.update({k: b.spec() for k, b in self.placed.items()})
+        out.update({f"~depth{k}": c.spec() for k, c in enumerate(self.columns)})
+        return out
+
+    def beside(self, box_id: str, corners: np.ndarray, overlap: float = 0.01) -> list[str]:
+        """The cases whose footprints overlap this one's (``corners``) by less than
+        ``overlap`` (m) in x or y: side by side, so a vertical move of it passes them."""
+        lo, hi = corners.min(axis=0)[:2], corners.max(axis=0)[:2]
+        out = []
+        for other in self.ids():
+            if other == box_id:
+                continue
+            oc = self.corners(other)
+            olo, ohi = oc.min(axis=0)[:2], oc.max(axis=0)[:2]
+            if np.any(np.minimum(hi, ohi) - np.maximum(lo, olo) < overlap):
+                out.append(other)
+        return out
+
+    def clearance(self, box_id: str, corners: np.ndarray) -> float:
+        """How far to lift a case (``corners``): above the tops of its neighbours, 5 cm at
+        least, 60 cm at most."""
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        top = lo[2]
+        for other in self.ids():
+            if other == box_id:
+                continue
+            oc = self.corners(other)
+            olo, ohi = oc.min(axis=0), oc.max(axis=0)
+            if np.all(olo[:2] < hi[:2] + 0.05) and np.all(ohi[:2] > lo[:2] - 0.05):
+                top = max(top, float(ohi[2]))
+        return float(min(0.6, max(0.05, top - lo[2] + 0.03)))

@@ -1,0 +1,110 @@
+"""The cell knows what its camera tells it: poses and sizes fitted to noisy depth, the
+planning scene made of perceived cases, never of the simulator's bodies."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+pytest.importorskip("pinocchio")
+
+from depal.cell.box_fit import fit_top, lay_footprint
+from depal.cell.camera import DepthNoise
+from depal.cell.layout import ROBOTS_DIR, load_layout
+from depal.cell.perception import VisionSystem
+from depal.cell.robot import CellRobot
+from depal.cell.world import Cell
+from depal.errors import DataError
+from depal.selection.generator import PalletSpec, generate_pallet
+
+from .conftest import box, settled_cell
+
+
+def _rectangle_points(yaw: float, size=(0.4, 0.3), step=0.009, z=0.5) -> np.ndarray:
+    g = np.mgrid[-0.5:0.5:step, -0.5:0.5:step].reshape(2, -1).T
+    c, s = math.cos(yaw), math.sin(yaw)
+    local = g @ np.array([[c, -s], [s, c]])
+    inside = (np.abs(local[:, 0]) < size[0] / 2) & (np.abs(local[:, 1]) < size[1] / 2)
+    pts = g[inside] + (1.2, 0.3)
+    return np.column_stack([pts, np.full(len(pts), z)])
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 2.0, -7.0, 25.0])
+def test_a_top_face_gives_its_yaw_centre_and_footprint(yaw_deg: float) -> None:
+    fit = fit_top(_rectangle_points(math.radians(yaw_deg)))
+    assert fit is not None
+    assert abs(math.degrees(math.remainder(fit.yaw - math.radians(yaw_deg), math.pi / 2))) < 1.0
+    assert np.allclose(fit.center_xy, (1.2, 0.3), atol=0.005)
+    assert np.allclose(sorted(fit.footprint), (0.3, 0.4), atol=0.01)
+    assert fit.top_z == pytest.approx(0.5)
+
+
+def test_a_known_footprint_grows_away_from_the_side_seen_whole() -> None:
+    # seen 0.2 along x with its −x side hidden: the case reaches further towards −x
+    ext, shift = lay_footprint(np.array([0.2, 0.3]), (True, False, False, False), (0.3, 0.4))
+    assert np.allclose(ext, (0.4, 0.3))  # turned: 0.3 seen whole along y must match
+    assert shift[0] == pytest.approx(-0.1) and shift[1] == 0.0
+
+
+def test_a_generated_pallet_is_perceived_to_a_centimetre_once_read() -> None:
+    pallet = generate_pallet(4, PalletSpec(height_z=1.0))
+    cell = Cell(seed=4)
+    cell.load_pallet(pallet)
+    vision = VisionSystem.for_cell(cell, seed=4, read_chance=1.0, manifest=pallet.boxes)
+    per = vision.perceive(cell)
+    read = [b for b in per.boxes if b.id in per.recognised and per.views[b.id].fit == "top"]
+    assert len(read) >= 5
+    for b in read:
+        t = cell.box_state(b.id)
+        assert math.dist(b.center, t.center) < 0.02, b.id
+        assert abs(math.remainder(b.yaw - t.yaw, math.pi / 2)) < math.radians(2), b.id
+    # nothing believed much shorter than it is (a case set down into what is under it)
+    for b in per.boxes:
+        assert b.size[2] > cell.box_state(b.id).size[2] - 0.03, b.id
+    cell.close()
+
+
+def test_the_planning_scene_holds_what_the_camera_saw_not_the_simulator() -> None:
+    # "hidden" stands behind the taller "front" and under "lid": the camera cannot see it
+    cell = settled_cell([
+        box("front", (1.0, -0.3, 0.0), (1.4, 0.3, 0.4)),
+        box("hidden", (1.41, -0.15, 0.0), (1.71, 0.15, 0.3)),
+        box("lid", (1.0, -0.3, 0.4), (1.75, 0.3, 0.6)),
+    ])
+    robot = CellRobot(cell, seed=0)
+    robot.look()
+    robot._sync()
+    assert "hidden" not in robot.scene.box_ids()
+    assert {"front", "lid"} <= set(robot.scene.box_ids())
+    # the scene's copy of "lid" stands where vision put it (within noise of the truth,
+    # never exactly there)
+    body = robot.scene.box_bodies(["lid"])
+    pos, _ = robot.scene.client.getBasePositionAndOrientation(next(iter(body)))
+    perceived = robot.knowledge.pallet["lid"].center
+    assert np.allclose(pos, perceived)
+    assert not np.allclose(perceived, cell.box_state("lid").center, atol=1e-6)
+    cell.close()
+
+
+def test_depth_noise_is_seeded_and_drops_pixels() -> None:
+    rng = [np.random.default_rng(3) for _ in range(2)]
+    depth = np.full((40, 40), 2.0)
+    a, b = (DepthNoise(0.003, 0.1).apply(depth, r) for r in rng)
+    assert np.array_equal(a, b, equal_nan=True)
+    assert 0.05 < np.isnan(a).mean() < 0.15
+    assert 0.002 < np.nanstd(a) < 0.004
+
+
+def test_a_negative_depth_noise_is_refused_naming_the_field(tmp_path) -> None:
+    data = json.loads((ROBOTS_DIR / "cell.json").read_text(encoding="utf-8"))
+    data["camera"]["depth_noise"] = -0.001
+    data["robot"]["urdf"] = str(ROBOTS_DIR / data["robot"]["urdf"])
+    path = tmp_path / "cell.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    with pytest.raises(DataError) as err:
+        load_layout(path)
+    assert "camera.depth_noise" in str(err.value.problems)
