@@ -60,6 +60,8 @@ class BoxRecord:
     """Takes: how often the case was lifted (a case dropped in transit is taken again)."""
     drops: int = 0
     grasp_failures: int = 0
+    reader_turns: int = 0
+    """Side faces shown to the reader without a read (the next one is shown next)."""
 
     @property
     def cycle_s(self) -> float | None:
@@ -273,26 +275,31 @@ class KR60Backend:
 
         @primitive(resources=("arm",), on_cancel=stop)
         def kr60_to_reader(ctx: Context) -> Iterator[float]:
-            """Hold the case over the barcode reader's window."""
+            """Turn the case's next side face toward the reader's window (where its label
+            is, the cell does not know: it shows the faces in turn)."""
             (box,) = ctx.args
             yield from self.catch_up(ctx)
-            report = yield from self.skill(box, robot.to_reader_steps())
-            if not report.ok:
-                if ctx.attempt > 1:  # the reader cannot be reached with it: staff will read it
-                    self.unread(ctx, box, f"cannot be read ({report.reason})")
+            rec = self.record(box)
+            while rec.reader_turns < 4:
+                report = yield from self.skill(box, robot.to_reader_steps(rec.reader_turns))
+                if report.ok:
+                    ctx.world.set(box, "at_reader", True)
                     return
-                raise MotionError(report.reason)
-            ctx.world.set(box, "at_reader", True)
+                rec.reader_turns += 1  # that face cannot be shown: the next one
+            # every side shown, no label read: staff read it at the exception location
+            self.unread(ctx, box, "cannot be read: no side shown to the reader has a "
+                        "readable label")
 
         @primitive(resources=("barcode_reader",))
         def read_barcode(ctx: Context) -> None:
-            """The reader reads the label of the case held over it (the dwell was in to_reader)."""
+            """The reader reads the label facing it, if any (the dwell was in to_reader)."""
             (box,) = ctx.args
             code = cell.specs[box].barcode if box in cell.specs else None
-            if not cell.reader_reads(box):
-                raise ReaderError(f"{box} is not over the reader's window")
-            if not code:  # no retry reads a label that is not there
-                self.unread(ctx, box, "has no readable label")
+            rec = self.record(box)
+            if not code or not cell.reader_reads(box):
+                # not this face: show the next one (kr60_to_reader runs again)
+                rec.reader_turns += 1
+                ctx.world.unset(box, "at_reader")
                 return
             rec = self.record(box)
             rec.barcode, rec.recognised_by = code, "reader"

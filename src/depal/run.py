@@ -115,8 +115,9 @@ class RunConfig:
     """Continue the pallet recorded in ``db`` (its manifest less the cases stored)."""
     gui: bool = False
     """PyBullet's window (needs a display), paced to real time."""
-    read_chance: float = 0.9
-    """Chance vision reads a label it sees well enough."""
+    read_chance: float = 1.0
+    """Chance vision decodes a label it sees well enough (1: always; less models labels
+    a scanner misreads)."""
     unreadable: frozenset[str] = frozenset()
     """Cases whose label vision never reads: they go to the barcode reader."""
     requests: Sequence[ScheduledRequest] = ()

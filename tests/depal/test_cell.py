@@ -53,14 +53,15 @@ def test_pick_from_the_top_and_place_into_a_trolley() -> None:
     cell = _cell(SMALL)
     robot = CellRobot(cell, speed=1.0, seed=3)
     robot.look()  # what the skills know of the cases is what the camera saw
-    steps = [
-        robot.approach("c"),
-        robot.grasp(),
-        robot.to_reader(),
-    ]
+    cell.labels["c"] = "+x"  # its label on the side away from the robot
+    steps = [robot.approach("c"), robot.grasp()]
     assert all(s.ok for s in steps), [s.reason for s in steps]
     assert cell.held is not None and cell.held.mode is GraspMode.VERTICAL
+    # the cell does not know where the label is: it shows the sides in turn (−x, −y, +x)
+    shown = [robot.to_reader(turn) for turn in range(3)]
+    assert all(s.ok for s in shown), [s.reason for s in shown]
     assert cell.reader_reads("c")
+    steps += shown
     steps += [robot.transfer("trolley4/2"), robot.release()]
     assert all(s.ok for s in steps), [s.reason for s in steps]
     # the case ends inside the compartment, nothing else moved, the arm touched nothing
@@ -148,11 +149,18 @@ def test_camera_sees_front_cases_not_hidden_ones() -> None:
         box("side", (1.0, -0.8, 0.0), (1.4, -0.5, 0.3)),
     ])
     assert cell.moved_boxes() == []
-    vision = VisionSystem.for_cell(cell, seed=0, read_chance=1.0)
+    # labels: on the faces toward the robot, on the lid's top, on the side case's far side
+    cell.labels.update({"front": "-x", "hidden": "-x", "lid": "+z", "side": "+x"})
+    vision = VisionSystem.for_cell(cell, seed=0)
     seen = vision.perceive(cell)
     assert seen.detected == ["front", "lid", "side"]
     assert seen.views["hidden"].pixels == 0
-    assert seen.recognised == ["front", "lid", "side"]  # their front faces are in view
+    # recognised exactly when its label is in view: not the side case's, facing away
+    assert seen.recognised == ["front", "lid"]
+    assert seen.views["side"].label_expected == 0
+    cell.labels["side"] = "-x"
+    assert VisionSystem.for_cell(cell, seed=0).perceive(cell).recognised == [
+        "front", "lid", "side"]
     by_id = {b.id: b for b in seen.boxes}
     assert set(by_id) == {"front", "lid", "side"}
     assert np.allclose(by_id["side"].center, (1.2, -0.65, 0.15), atol=0.01)

@@ -49,7 +49,9 @@ def test_a_full_location_is_reported_and_its_trolley_exchanged_before_more_is_ta
     # the place is found before the lift: a case with no place now is not taken now (the
     # check is made without the arm's actual hold: in a nearly full compartment a case
     # may still find no way in once lifted, and is then put back and taken again)
-    assert sum(r.attempts > 1 for r in summary.per_box) <= 1
+    # (a case read only at the reader learns its location there: it may be put back once)
+    assert sum(r.attempts > 1 for r in summary.per_box if r.recognised_by == "vision") <= 1
+    assert all(r.attempts <= 2 for r in summary.per_box)
     assert summary.exchanges[0].location == "trolley1/2" and notices[0]["box"] not in {
         r.id for r in summary.per_box if r.stored_at < first.full_s}
     # the arm waited for the empty trolley: the next store ends after the exchange
@@ -98,7 +100,8 @@ def test_a_case_whose_top_is_covered_is_taken_from_the_side():
              box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.32)),
              box("mid", (0.9, -0.12, 0.0), (1.15, 0.12, 0.2)),
              box("bridge", (1.0, -0.36, 0.32), (1.4, 0.36, 0.47))]
-    boxes = [b.model_copy(update={"barcode": SPAGHETTI}) for b in boxes]
+    # labels toward the robot: vision reads mid's (under its pad, no reader could)
+    boxes = [b.model_copy(update={"barcode": SPAGHETTI, "label_face": "-x"}) for b in boxes]
     with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None) as job:
         job.executive.world.set("bridge", "given_up", "scripted: no face a pad can hold")
         summary = job.run()

@@ -52,6 +52,9 @@ def test_a_known_footprint_grows_away_from_the_side_seen_whole() -> None:
 
 def test_a_generated_pallet_is_perceived_to_a_centimetre_once_read() -> None:
     pallet = generate_pallet(4, PalletSpec(height_z=1.0))
+    # every label on top: vision reads every case whose top it sees
+    pallet = pallet.model_copy(update={"boxes": [
+        b.model_copy(update={"label_face": "+z"}) for b in pallet.boxes]})
     cell = Cell(seed=4)
     cell.load_pallet(pallet)
     vision = VisionSystem.for_cell(cell, seed=4, read_chance=1.0, manifest=pallet.boxes)

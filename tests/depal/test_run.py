@@ -61,7 +61,7 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
     assert list(data) == SUMMARY_KEYS
     assert isinstance(data["boxes"], int) and isinstance(data["stored"], int)
     assert data["failed"] == [] and data["collapses"] == 0 and data["speed"] == 1.0
-    assert data["wall_time_s"] > 0 and 15 < data["sim_time_s"] < 60
+    assert data["wall_time_s"] > 0 and 15 < data["sim_time_s"] < 100
     with LogisticsDB(db_path) as db:
         shown = db.show()
         for row in data["per_box"]:
@@ -79,10 +79,17 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
     json.dumps(data)  # JSON all the way down
 
 
+def _labelled(faces: dict[str, str], boxes: int = 2) -> Pallet:
+    """The built-in pallet with the labels on the faces given."""
+    return Pallet(boxes=[b.model_copy(update={"label_face": faces.get(b.id, b.label_face)})
+                         for b in builtin_pallet(0, boxes).boxes])
+
+
 def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
     events: list = []
-    summary, inside, _ = run_job(RunConfig(seed=0, boxes=2, unreadable=frozenset({"b1"})),
-                                 events)
+    pallet = _labelled({"b1": "-x", "b2": "-x"})  # both toward the robot and the camera
+    summary, inside, _ = run_job(RunConfig(pallet=pallet, seed=0,
+                                           unreadable=frozenset({"b1"})), events)
     by_id = {r.id: r for r in summary.per_box}
     assert summary.ok and all(inside.values())
     assert by_id["b1"].recognised_by == "reader" and by_id["b1"].barcode
@@ -93,6 +100,30 @@ def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
     order = [(e.primitive, e.path.rsplit("(", 1)[-1]) for e in events
              if e.kind is EventKind.STARTED]
     assert order.index(("read_barcode", "b1)")) < order.index(("ask_target", "b1)"))
+
+
+def test_the_reader_is_shown_each_side_in_turn_until_it_reads_the_label():
+    # b1's label on its +y side, away from the camera: the cell does not know where it is
+    events: list = []
+    pallet = _labelled({"b1": "+y", "b2": "-x"})
+    summary, inside, job = run_job(RunConfig(pallet=pallet, seed=0), events)
+    by_id = {r.id: r for r in summary.per_box}
+    assert summary.ok and all(inside.values())
+    assert by_id["b1"].recognised_by == "reader"
+    shown = [e for e in events if e.kind is EventKind.STARTED and e.primitive == "read_barcode"]
+    assert len(shown) == 4  # −x, −y, +x, then +y: read
+
+
+def test_a_label_no_scanner_can_read_sends_the_case_to_the_exception_location():
+    pallet = Pallet(boxes=[b.model_copy(update={"label_readable": b.id != "b1",
+                                                "label_face": "-x"})
+                           for b in builtin_pallet(0, 2).boxes])
+    with DepalletizingRun(RunConfig(pallet=pallet, seed=0), warn=quiet) as job:
+        summary = job.run()
+        assert job.cell.compartment_of("b1") == job.cell.layout.exception_location
+        notices = [n["kind"] for n in job.db.notices() if n["box"] == "b1"]
+    assert summary.ok and "exception" in notices
+    assert {r.id: r.target for r in summary.per_box}["b1"] == "shelf1/4"
 
 
 def test_a_request_through_the_database_makes_its_case_come_earlier(tmp_path):
@@ -120,7 +151,7 @@ def test_a_request_through_the_database_makes_its_case_come_earlier(tmp_path):
 def test_a_killed_run_resumes_and_stores_every_case_once(tmp_path):
     db_path = tmp_path / "resume.sqlite"
     # killed in the middle of the second case's motions: one case stored
-    first, _, _ = run_job(RunConfig(seed=0, boxes=4, db=db_path, max_sim_s=12.0))
+    first, _, _ = run_job(RunConfig(seed=0, boxes=4, db=db_path, max_sim_s=25.0))
     assert first.stored == 1 and first.stopped
     with LogisticsDB(db_path) as db:
         assert db.run_info()["status"] == "stopped"

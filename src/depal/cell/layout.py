@@ -85,13 +85,26 @@ class StorageSpec(_Spec):
 
 
 class ReaderSpec(_Spec):
-    """A scan window looking up: a case held above it, within ``range``, is read."""
+    """A scan window looking sideways: a label held facing it, within ``range`` of it and
+    inside the window's extent, is read."""
 
     id: str
     center: Vec2
     window_z: float
+    """Height of the window's centre."""
     window: Vec2
+    """Width and height of the window (m)."""
     range: Vec2
+    """Nearest and farthest a label may be from the window (m)."""
+    facing: Vec2 | None = None
+    """The direction (x, y) the window looks; None: toward the robot's base."""
+
+    @property
+    def normal(self) -> np.ndarray:
+        """Unit vector the window looks along (horizontal)."""
+        d = np.array(self.facing if self.facing is not None
+                     else (-self.center[0], -self.center[1]), dtype=float)
+        return d / np.linalg.norm(d)
 
 
 class CameraSpec(_Spec):

@@ -9,9 +9,10 @@ Per frame (:meth:`VisionSystem.perceive`):
    pallet are not pallet cases.
 3. :mod:`depal.cell.box_fit` fits the top face (or, for a case under another, the front
    face); heights come from what the case rests on (the pallet, or a case seen under it).
-4. *Recognised* (barcode read by vision): detected, its front face (the one toward the
-   robot, where the label is) shows at least ``min_front`` of itself and
-   ``min_front_pixels`` pixels, and a seeded draw succeeds with ``read_chance``. A
+4. *Recognised* (barcode read by vision): detected, at least ``min_label_pixels`` pixels
+   of its label in view and at least ``min_label_share`` of those it would cover with
+   nothing in front (occlusion included), and the label is readable;
+   ``read_chance`` (default 1: no coin flip) can model labels a scanner misreads. A
    recognised case's size and weight then come from the manifest, its footprint laid
    from the sides the camera saw.
 
@@ -40,7 +41,6 @@ from depal.cell.box_fit import (
 )
 from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
 from depal.cell.frames import Pose
-from depal.cell.grasps import box_faces, front_face
 from depal.cell.knowledge import Believed, Knowledge, products
 from depal.selection.cases import Box
 
@@ -98,8 +98,10 @@ class BoxView:
     pixels: int
     silhouette: int
     """Pixels the perceived case would cover if nothing were in front of it."""
-    front_pixels: int
-    front_silhouette: int
+    label_pixels: int
+    """Pixels of its barcode label in view (what a label detector finds in the image)."""
+    label_expected: int
+    """Pixels its label would cover unoccluded (0: it faces away from the camera)."""
     detected: bool
     recognised: bool
     fit: str = "none"
@@ -115,9 +117,6 @@ class BoxView:
         """Visible share of the silhouette (capped at 1: edge pixels round up)."""
         return min(1.0, self.pixels / self.silhouette) if self.silhouette else 0.0
 
-    @property
-    def front_visible(self) -> float:
-        return min(1.0, self.front_pixels / self.front_silhouette) if self.front_silhouette else 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -161,10 +160,9 @@ class VisionSystem:
         manifest: Iterable[Box] = (),
         pallet: tuple[tuple[float, float], tuple[float, float], float] | None = None,
         min_pixels: int = 40,
-        min_front: float = 0.6,
-        min_front_pixels: int = 30,
-        read_chance: float = 0.9,
-        face_tol: float = 0.015,
+        min_label_pixels: int = 10,
+        min_label_share: float = 0.6,
+        read_chance: float = 1.0,
         max_depth: float = 0.6,
         column_size: float = 0.05,
         unreadable: Collection[str] = (),
@@ -180,10 +178,11 @@ class VisionSystem:
         self.pallet = pallet
         """The pallet's footprint ((x lo, x hi), (y lo, y hi)) and top z; None: anywhere, z 0."""
         self.min_pixels = min_pixels
-        self.min_front = min_front
-        self.min_front_pixels = min_front_pixels
+        self.min_label_pixels = min_label_pixels
+        """The fewest pixels of a label in view for it to be decoded from the image."""
+        self.min_label_share = min_label_share
+        """The share of those the image must show (the rest hidden by what is in front)."""
         self.read_chance = read_chance
-        self.face_tol = face_tol
         self.max_depth = max_depth
         """The deepest a case seen only from the front is assumed to be (m)."""
         self.column_size = column_size
@@ -227,31 +226,34 @@ class VisionSystem:
                             + [cell.boxes[k] for k in skip if k in cell.boxes]), 2)
         segments = [self._segment(frame, box_id, body, arm) for box_id, body in
                     sorted(cell.boxes.items()) if box_id not in skip]
-        fits = {s.id: s.fit for s in segments if s.fit is not None}
+        fits = self._front_tops({s.id: s.fit for s in segments if s.fit is not None})
+        for seg in segments:
+            seg.fit = fits.get(seg.id, seg.fit)
         views: dict[str, BoxView] = {}
         boxes: list[Box] = []
         for seg in segments:
             box = self._box(seg, fits) if seg.fit is not None else None
             detected = box is not None and seg.pixels >= self.min_pixels
-            front_px = front_sil = 0
+            label_px, label_all = (self._label_pixels(cell, frame, seg.id) if seg.pixels
+                                   else (0, 0))
             silhouette = 0
             recognised = False
             if box is not None:
                 silhouette = self._silhouette(box)
-                front_px, front_sil = self._front(box, seg.points)
-                front_ok = front_sil > 0 and front_px >= self.min_front_pixels and (
-                    front_px / front_sil >= self.min_front)
+                seen = (label_px >= self.min_label_pixels
+                        and label_px >= self.min_label_share * label_all)
                 # the draw happens for every candidate, so one case's luck never shifts another's
-                lucky = bool(self.rng.random() < self.read_chance) if front_ok else False
-                read = detected and front_ok and lucky and seg.id not in self.unreadable
+                lucky = bool(self.rng.random() < self.read_chance) if seen else False
+                read = (detected and seen and lucky and seg.id not in self.unreadable
+                        and cell.specs[seg.id].label_readable)
                 if read and seg.id not in self.read:
                     self.read[seg.id] = cell.specs[seg.id].barcode
                 # a label read once stays read: the tracker keeps the case's identity
                 recognised = detected and seg.id in self.read
                 if recognised:
                     box = self._recognised(box, seg, self.read[seg.id])
-            views[seg.id] = BoxView(seg.id, seg.pixels, silhouette, front_px, front_sil,
-                                    detected, recognised,
+            views[seg.id] = BoxView(seg.id, seg.pixels, silhouette, label_px,
+                                    label_all, detected, recognised,
                                     "none" if seg.fit is None else
                                     ("front" if seg.fit.front_only else "top"),
                                     _hidden_sides(seg.fit, box), seg.by_arm)
@@ -397,6 +399,27 @@ class VisionSystem:
             return fit.lowest_z  # it stands on something the camera does not see
         return best
 
+    @staticmethod
+    def _front_tops(fits: dict[str, BoxFit]) -> dict[str, BoxFit]:
+        """A case seen only from the front has a case on it, whose front may overhang and
+        hide the top of its face: its top is where the bottom edge of the case on it was
+        seen, when that is higher than the top of its own face seen."""
+        out = dict(fits)
+        for key, f in fits.items():
+            if not f.front_only:
+                continue
+            into = np.array([math.cos(f.yaw), math.sin(f.yaw)])
+            strip = rect_corners(f.center_xy + into * 0.025, f.yaw,
+                                 np.array([0.05, max(float(f.footprint[1]) - 0.02, 0.0)]))
+            above = [c.lowest_z for k, c in fits.items()
+                     if k != key and not c.front_only and c.bottom_seen
+                     and f.top_z < c.lowest_z <= f.top_z + 0.1
+                     and _overlap_share(strip, rect_corners(c.center_xy, c.yaw, c.footprint))
+                     >= 0.3]
+            if above:
+                out[key] = replace(f, top_z=min(above))
+        return out
+
     def _box(self, seg: _Segment, fits: dict[str, BoxFit]) -> Box:
         fit = seg.fit
         assert fit is not None
@@ -457,31 +480,27 @@ class VisionSystem:
             return 0
         return _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
 
-    def _front(self, box: Box, points: np.ndarray) -> tuple[int, int]:
-        """(seen, unoccluded) pixels of the perceived front face; (0, 0) when it faces away."""
-        name = front_face(box)
-        centre, normal, (hw, hh) = box_faces(box)[name]
+    def _label_pixels(self, cell: Cell, frame: RGBDFrame, box_id: str) -> tuple[int, int]:
+        """(seen, unoccluded) pixels of the case's label: those the image shows of it (the
+        renderer's exact depth, a stand-in for the label's printed pattern, which
+        TinyRenderer does not draw), and those it would cover with nothing in front."""
+        centre, normal, across, up = cell.label(box_id)
         to_cam = np.asarray(self.camera.position) - centre
         if float(to_cam @ normal) <= 0:
             return 0, 0
-        up = np.array([0.0, 0.0, 1.0])
-        across = np.cross(up, normal)
+        hw, hh = cell.label_half(box_id)
         quad = np.array([centre + sa * hw * across + sb * hh * up
                          for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
         uv, front = self.camera.project(quad)
         if not np.all(front):
             return 0, 0
         expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
-        if len(points) == 0:
+        vs, us = np.nonzero(frame.segmentation == cell.boxes[box_id])
+        if len(us) == 0 or expected == 0:
             return 0, expected
-        rel = points - centre
-        tol = self.face_tol
-        on_face = (
-            (np.abs(rel @ normal) < tol)
-            & (np.abs(rel @ across) <= hw + tol)
-            & (np.abs(rel @ up) <= hh + tol)
-        )
-        return int(on_face.sum()), expected
+        pts = self.camera.unproject(us.astype(float), vs.astype(float),
+                                    frame.depth_buffer[vs, us])
+        return int(cell.on_label(box_id, pts).sum()), expected
 
 
 def _grow(mask: np.ndarray, px: int) -> np.ndarray:

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from depal.cell.frames import Pose, rot_z
-from depal.cell.layout import Compartment
+from depal.cell.layout import Compartment, ReaderSpec
 from depal.selection.cases import GraspMode
 
-__all__ = ["OPEN_TOP_RISE", "place_spots", "upright_orientations"]
+__all__ = ["OPEN_TOP_RISE", "facing_the_reader", "place_spots", "upright_orientations"]
 
 OPEN_TOP_RISE = 0.1
 """How far (m) a stack in an open-top compartment may rise above the unit's top."""
@@ -124,3 +124,18 @@ def upright_orientations(
         ext = np.abs(rot_z(yaw)) @ size
         out.append((rot, ext))
     return out
+
+
+def facing_the_reader(
+    rot: np.ndarray, size: Sequence[float], turn: int, reader: ReaderSpec, stand: float = 0.12
+) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation, centre) of a held case (``rot``, ``size``) with its side face number
+    ``turn`` (0–3: its −x, −y, +x, +y) square in front of the reader's window, ``stand``
+    metres from it: the case turned about z only."""
+    n = reader.normal
+    axis, sign = ((0, -1.0), (1, -1.0), (0, 1.0), (1, 1.0))[turn % 4]
+    normal = sign * rot[:, axis]
+    yaw = math.atan2(-n[1], -n[0]) - math.atan2(normal[1], normal[0])
+    window = np.array([reader.center[0], reader.center[1], reader.window_z])
+    centre = window + np.array([n[0], n[1], 0.0]) * (stand + float(size[axis]) / 2)
+    return rot_z(yaw) @ rot, centre

@@ -25,11 +25,12 @@ import numpy as np
 
 from depal.cell import suction
 from depal.cell.escape import escape_path
-from depal.cell.frames import Pose, rot_z
+from depal.cell.frames import Pose
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.knowledge import Believed, Knowledge
 from depal.cell.motion import MotionReport, Steps, complete
+from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
 from depal.cell.planning import (
     JointPlanner,
@@ -480,35 +481,33 @@ class CellRobot:
     # -- kr60_to_reader ----------------------------------------------------------------------
 
     @_skill
-    def to_reader_steps(self) -> Steps:
-        """Hold the case over the reader's window, turned about z as the arm allows."""
+    def to_reader_steps(self, turn: int = 0) -> Steps:
+        """Hold the case's side face number ``turn`` (0–3: its −x, −y, +x, +y, the label's
+        place unknown) square in front of the reader's window, as the arm allows."""
         report = MotionReport(True)
         held = self.cell.held
         if held is None:
             return report.fail("nothing held")
-        r = self.cell.layout.reader
         self._sync()
         believed = self._held_now()
-        box_now = believed.pose
+        case_rot, centre = facing_the_reader(believed.pose.rotation, believed.size, turn,
+                                             self.cell.layout.reader)
         frame = TCP_FRAMES[held.mode]
-        corners = believed.corners()
-        h = float(corners[:, 2].max() - corners[:, 2].min())
-        centre = np.array([r.center[0], r.center[1], r.window_z + 0.1 + h / 2])
         q_now = self.cell.arm()
-        yaws = (0.0, math.pi / 2, -math.pi / 2, math.pi, math.pi / 4, -math.pi / 4)
-        for k, yaw in enumerate(yaws):
-            case = Pose(rot_z(yaw) @ box_now.rotation, centre)
-            tcp = case @ self.knowledge.held.tcp_to_box.inverse()  # type: ignore[union-attr]
+        tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
+        for k, lift in enumerate((0.0, 0.05, -0.05)):
+            case = Pose(case_rot, centre + np.array([0.0, 0.0, lift]))
+            tcp = case @ tcp_to_box.inverse()
             for q in self.placing.ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
                 yield from self._move(report, q)
                 if report.ok:
                     yield from self._wait(self.READ_S)
                     return report
                 report.ok, report.reason = True, None
-        return report.fail("reader out of reach")
+        return report.fail(f"reader out of reach with face {turn % 4} toward it")
 
-    def to_reader(self) -> MotionReport:
-        return complete(self.to_reader_steps())
+    def to_reader(self, turn: int = 0) -> MotionReport:
+        return complete(self.to_reader_steps(turn))
 
     # -- kr60_transfer -----------------------------------------------------------------------
 

@@ -87,11 +87,16 @@ def build_static(
     for unit in layout.storage:
         _build_unit(c, s, unit, fz, visual, inflate)
     r = layout.reader
-    head_h = 0.08
-    box(c, s, f"{r.id}/post", (r.center[0], r.center[1], (fz + r.window_z - head_h) / 2),
-                (0.1, 0.1, r.window_z - head_h - fz), "beam")
-    box(c, s, f"{r.id}/head", (r.center[0], r.center[1], r.window_z - head_h / 2),
-                (r.window[0] + 0.04, r.window[1] + 0.04, head_h), "reader")
+    # a post, and on it the scanner head: 8 cm deep, its window on the face toward `normal`
+    head_d = 0.08
+    head_lo = r.window_z - r.window[1] / 2 - 0.02
+    n = r.normal
+    head = np.array(r.center) - n * head_d / 2
+    box(c, s, f"{r.id}/post", (head[0], head[1], (fz + head_lo) / 2),
+                (0.1, 0.1, head_lo - fz), "beam")
+    box(c, s, f"{r.id}/head", (head[0], head[1], r.window_z),
+                (head_d, r.window[0] + 0.04, r.window[1] + 0.04), "reader",
+                yaw=float(np.arctan2(n[1], n[0])))
     cam = layout.camera
     box(c, s, "camera", cam.position, (0.09, 0.25, 0.07), "camera")
     if cam.beam_z is not None:

@@ -24,7 +24,7 @@ from depal.cell.kinematics import TCP_FRAMES
 from depal.cell.layout import CellLayout, Compartment, load_layout
 from depal.cell.planning import BodySpec, Trajectory
 from depal.cell.scene import build_static, load_robot
-from depal.selection.cases import Box, GraspMode
+from depal.selection.cases import LABEL_FACES, Box, GraspMode, LabelFace
 from depal.selection.pallet import Pallet
 
 __all__ = [
@@ -39,6 +39,9 @@ TOOL_LINKS = frozenset(
     {"flange", "gripper", "pad_vertical", "pad_horizontal", "tcp_vertical", "tcp_horizontal"})
 """The links of the gripper (in robots/kr60.urdf): what the payload carries besides the case."""
 
+
+LABEL_SIZE = (0.10, 0.07)
+"""Width and height of a barcode label (m), as on a supermarket case."""
 
 BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
@@ -103,6 +106,9 @@ class Cell:
                                    for name, idx in self.links.items() if name in TOOL_LINKS))
         """The gripper's mass (kg): what the payload carries besides the case."""
         self.rng = np.random.default_rng(seed)
+        self.seed = seed
+        self.labels: dict[str, LabelFace] = {}
+        """Case → the face its label is on (its own frame): the manifest's, or drawn."""
         self.time = 0.0
         self.boxes: dict[str, int] = {}
         self.specs: dict[str, Box] = {}
@@ -139,6 +145,8 @@ class Cell:
                              activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
             self.boxes[box.id] = body
             self.specs[box.id] = box
+            self.labels[box.id] = box.label_face or LABEL_FACES[
+                zlib.crc32(f"{self.seed}/{box.id}".encode()) % len(LABEL_FACES)]
 
     def remove_box(self, box_id: str) -> None:
         if self.held is not None and self.held.box == box_id:
@@ -425,18 +433,55 @@ class Cell:
         corners = self.corners(box_id)
         return next((k for k, v in self._compartments.items() if v.contains(corners)), None)
 
-    def reader_reads(self, box_id: str) -> bool:
-        """Whether the reader sees the case: its bottom face over the window, within range."""
-        r = self.layout.reader
-        corners = self.corners(box_id)
-        bottom = float(corners[:, 2].min())
-        lo, hi = r.range
-        if not lo <= bottom - r.window_z <= hi:
-            return False
+    def label(self, box_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The case's label now: (centre, outward normal, across, up) in the world; the label
+        is ``LABEL_SIZE`` (or 80 % of its face, when smaller) centred on its face."""
         pos, quat = self.box_pose(box_id)
         rot = quat_matrix(quat)
-        if abs(float(rot[2, 2])) < math.cos(math.radians(30)):
-            return False  # tilted: the bottom face does not face the window
-        local = rot.T @ (np.array([r.center[0], r.center[1], pos[2]]) - pos)
         half = np.array(self.specs[box_id].size) / 2
-        return bool(abs(local[0]) <= half[0] and abs(local[1]) <= half[1])
+        face = self.labels[box_id]
+        axis = "xyz".index(face[1])
+        sign = 1.0 if face[0] == "+" else -1.0
+        normal = sign * rot[:, axis]
+        centre = pos + sign * half[axis] * rot[:, axis]
+        others = [a for a in range(3) if a != axis]
+        # "up" on the label: the case's z for a side face, its y on the top
+        up_axis = 2 if axis != 2 else 1
+        across_axis = next(a for a in others if a != up_axis)
+        return centre, normal, rot[:, across_axis], rot[:, up_axis]
+
+    def label_half(self, box_id: str) -> tuple[float, float]:
+        """Half the label's width and height on its face."""
+        half = np.array(self.specs[box_id].size) / 2
+        face = self.labels[box_id]
+        axis = "xyz".index(face[1])
+        up_axis = 2 if axis != 2 else 1
+        across_axis = next(a for a in range(3) if a not in (axis, up_axis))
+        return (min(LABEL_SIZE[0] / 2, 0.8 * half[across_axis]),
+                min(LABEL_SIZE[1] / 2, 0.8 * half[up_axis]))
+
+    def on_label(self, box_id: str, points: np.ndarray, tol: float = 0.015) -> np.ndarray:
+        """Which world points lie on the case's label (what a renderer would draw of it)."""
+        centre, normal, across, up = self.label(box_id)
+        hw, hh = self.label_half(box_id)
+        rel = np.atleast_2d(points) - centre
+        return ((np.abs(rel @ normal) < tol) & (np.abs(rel @ across) <= hw)
+                & (np.abs(rel @ up) <= hh))
+
+    def reader_reads(self, box_id: str) -> bool:
+        """Whether the reader reads the case's label: readable, facing the window (within
+        30°), within the reader's range of it and inside the window's extent."""
+        if not self.specs[box_id].label_readable:
+            return False
+        r = self.layout.reader
+        n = r.normal
+        centre, normal, _, _ = self.label(box_id)
+        window = np.array([r.center[0], r.center[1], r.window_z])
+        if float(-normal[:2] @ n) < math.cos(math.radians(30)) or abs(float(normal[2])) > 0.5:
+            return False
+        rel = centre - window
+        lo, hi = r.range
+        distance = float(rel[:2] @ n)
+        across = float(rel[:2] @ np.array([-n[1], n[0]]))
+        return bool(lo <= distance <= hi and abs(across) <= r.window[0] / 2
+                    and abs(float(rel[2])) <= r.window[1] / 2)

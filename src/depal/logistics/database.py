@@ -29,7 +29,7 @@ from depal.selection.pallet import Pallet
 
 __all__ = ["SCHEMA_VERSION", "Catalogue", "LogisticsDB", "LogisticsError", "Product"]
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 """``PRAGMA user_version`` of a depal database; a newer file is refused, not altered."""
 
 _SCHEMA = (
@@ -45,7 +45,9 @@ _SCHEMA = (
         weight REAL,
         size_x REAL NOT NULL, size_y REAL NOT NULL, size_z REAL NOT NULL,
         center_x REAL NOT NULL, center_y REAL NOT NULL, center_z REAL NOT NULL,
-        yaw REAL NOT NULL DEFAULT 0
+        yaw REAL NOT NULL DEFAULT 0,
+        label_face TEXT,
+        label_readable INTEGER NOT NULL DEFAULT 1
     )""",
     "CREATE INDEX IF NOT EXISTS manifest_barcode ON manifest (barcode)",
     """CREATE TABLE IF NOT EXISTS requests (
@@ -79,8 +81,11 @@ _SCHEMA = (
 )
 
 _MANIFEST_COLUMNS = (
-    "id, barcode, weight, size_x, size_y, size_z, center_x, center_y, center_z, yaw"
+    "id, barcode, weight, size_x, size_y, size_z, center_x, center_y, center_z, yaw, "
+    "label_face, label_readable"
 )
+_ADDED_COLUMNS = {  # schema 3: the manifest's labels
+    "label_face": "TEXT", "label_readable": "INTEGER NOT NULL DEFAULT 1"}
 
 
 class LogisticsError(DepalError):
@@ -204,6 +209,10 @@ class LogisticsDB:
             if self._schema_version() < SCHEMA_VERSION:
                 for statement in _SCHEMA:
                     cur.execute(statement)
+                have = {r[1] for r in cur.execute("PRAGMA table_info(manifest)")}
+                for column, kind in _ADDED_COLUMNS.items():  # a file of an older depal
+                    if column not in have:
+                        cur.execute(f"ALTER TABLE manifest ADD COLUMN {column} {kind}")
                 cur.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     def _schema_version(self) -> int:
@@ -364,9 +373,9 @@ class LogisticsDB:
             if not recorded:
                 cur.executemany(
                     f"INSERT INTO manifest (seq, {_MANIFEST_COLUMNS}) "
-                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    [(k, b.id, b.barcode, b.weight, *b.size, *b.center, b.yaw)
-                     for k, b in enumerate(pallet.boxes)],
+                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    [(k, b.id, b.barcode, b.weight, *b.size, *b.center, b.yaw, b.label_face,
+                      int(b.label_readable)) for k, b in enumerate(pallet.boxes)],
                 )
         warnings = []
         for b in pallet.boxes:
@@ -380,7 +389,8 @@ class LogisticsDB:
     def _boxes(cur: sqlite3.Cursor) -> list[Box]:
         rows = cur.execute(f"SELECT {_MANIFEST_COLUMNS} FROM manifest ORDER BY seq").fetchall()
         return [
-            Box(id=r[0], barcode=r[1], weight=r[2], size=r[3:6], center=r[6:9], yaw=r[9])
+            Box(id=r[0], barcode=r[1], weight=r[2], size=r[3:6], center=r[6:9], yaw=r[9],
+                label_face=r[10], label_readable=bool(r[11]))
             for r in rows
         ]
 

@@ -9,17 +9,19 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from enum import StrEnum
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from depal.errors import DataError
 
-__all__ = ["Box", "GraspMode", "Request", "make_requests"]
+__all__ = ["LABEL_FACES", "Box", "GraspMode", "LabelFace", "Request", "make_requests"]
 
 Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 Coordinate = Annotated[float, Field(allow_inf_nan=False)]
 Priority = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
+LabelFace = Literal["+x", "-x", "+y", "-y", "+z"]
+LABEL_FACES: tuple[LabelFace, ...] = ("+x", "-x", "+y", "-y", "+z")
 
 
 class GraspMode(StrEnum):
@@ -42,6 +44,12 @@ class Box(BaseModel):
     center: tuple[Coordinate, Coordinate, Coordinate] = Field(description="robot frame (m)")
     yaw: Coordinate = Field(default=0.0, description="rotation about z (rad)")
     weight: Length | None = Field(default=None, description="kg")
+    label_face: LabelFace | None = Field(
+        default=None,
+        description="the face its barcode label is on, in the case's own frame (yaw "
+                    "applied): +x, -x, +y, -y or +z; none: drawn from the run's seed")
+    label_readable: bool = Field(
+        default=True, description="false: creased, torn or glossy, no scanner reads it")
 
 
 class Request(BaseModel):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from depal.errors import DataError
-from depal.selection.cases import Box
+from depal.selection.cases import LABEL_FACES, Box
 from depal.selection.pallet import Pallet
 
 __all__ = ["PalletSpec", "generate_pallet"]
@@ -130,7 +130,11 @@ def generate_pallet(
                 )
                 bottom += case_height
         z += height
-    return Pallet(boxes=boxes)
+    # the labels from a stream of their own: the same seed gives the same load as before
+    faces = np.random.default_rng([int(rng.integers(2**31)), 7]).integers(
+        0, len(LABEL_FACES), len(boxes))
+    return Pallet(boxes=[b.model_copy(update={"label_face": LABEL_FACES[int(k)]})
+                         for b, k in zip(boxes, faces, strict=True)])
 
 
 def _ean13(rng: np.random.Generator) -> str:
