@@ -111,7 +111,7 @@ CELL_LAYERS = [
     ["planning"],
     ["world", "motion", "escape"],
     ["grasps", "suction", "camera"],
-    ["perception", "placing"],
+    ["perception", "placing", "carrying"],
     ["robot"],
 ]
 

@@ -128,7 +128,10 @@ class Depalletizer:
         """A held case found no place (its location was unknown until the reader read it):
         the location is full; the case goes back on the pallet and waits its turn."""
         self.location_full(ctx.world, location, box, why)
-        if not ctx.world.get(box, "given_up"):
+        if self.backend.record(box).attempts >= self.backend.max_takes:
+            ctx.world.set(box, "given_up", f"no place in {location} after "
+                          f"{self.backend.max_takes} takes ({why})")
+        elif not ctx.world.get(box, "given_up"):
             ctx.world.set(box, "deferred", why)
 
     # -- perception ------------------------------------------------------------------------
@@ -202,8 +205,9 @@ class Depalletizer:
 
     def target_of(self, world: World, box: str) -> str | None:
         """The location of a recognised case (asked of the logistics side), None before."""
-        if world.has(box, "target"):
-            return str(world.get(box, "target"))
+        for attr in ("target", "unread"):
+            if world.has(box, attr):
+                return str(world.get(box, attr))
         barcode = world.get(box, "barcode")
         if not barcode:
             return None

@@ -169,6 +169,7 @@ class KR60Backend:
         fallback = self.to_exception(box, f"{box} {why}")
         self.record(box).target = fallback
         ctx.world.set(box, "target", fallback)
+        ctx.world.set(box, "unread", fallback)  # kept if it waits: no second reader trip
         ctx.world.set(box, "known", True)
 
     def over_payload(self, weight: float | None) -> str | None:
@@ -220,6 +221,20 @@ class KR60Backend:
             self.collapsed.setdefault(box, self.cell.time)
         self.cell.snapshot()
         return moved
+
+    def after_drop(self, ctx: Context, box: str) -> Iterator[float]:
+        """The case fell from the pad: the arm goes out of the camera's way, so that the
+        case can be looked for and taken again (up to ``max_takes``)."""
+        yield from self.skill(box, self.robot.home_steps())
+        rec = self.record(box)
+        rec.drops += 1
+        self.stale = True
+        self.dropped = box
+        self.check_collapses(box)
+        for attr in ("taken", "approached", "at_reader"):
+            ctx.world.unset(box, attr)
+        if rec.attempts >= self.max_takes:
+            self.give_up(ctx, box, f"dropped in transit {rec.drops} times")
 
     def give_up(self, ctx: Context, box: str, reason: str) -> None:
         ctx.world.set(box, "given_up", reason)
@@ -282,6 +297,9 @@ class KR60Backend:
             rec = self.record(box)
             while rec.reader_turns < 4:
                 report = yield from self.skill(box, robot.to_reader_steps(rec.reader_turns))
+                if report.dropped:  # it slipped on the way
+                    yield from self.after_drop(ctx, box)
+                    return
                 if report.ok:
                     ctx.world.set(box, "at_reader", True)
                     return
@@ -342,17 +360,7 @@ class KR60Backend:
                 drop_at = self._faults.uniform(0.05, 0.4)
             report = yield from self.skill(box, robot.transfer_steps(target, drop_at))
             if report.dropped:
-                # out of the camera's way, so that the case can be looked for
-                yield from self.skill(box, robot.home_steps())
-                rec = self.record(box)
-                rec.drops += 1
-                self.stale = True
-                self.dropped = box
-                self.check_collapses(box)
-                for attr in ("taken", "approached", "at_reader"):
-                    ctx.world.unset(box, attr)
-                if rec.attempts >= self.max_takes:
-                    self.give_up(ctx, box, f"dropped in transit {rec.drops} times")
+                yield from self.after_drop(ctx, box)
                 return
             if not report.ok:
                 if (report.reason or "").startswith(("no room", "cannot place")):

@@ -29,6 +29,13 @@ def settled_cell(boxes: list[Box], seed: int = 1):
     return cell
 
 
+def look(robot) -> None:
+    """What the robot's skills know of the cases: what the cell's camera sees now."""
+    from depal.cell.perception import VisionSystem
+
+    VisionSystem.for_cell(robot.cell, seed=robot.seed).update(robot.cell, robot.knowledge)
+
+
 @pytest.fixture
 def examples() -> Path:
     return EXAMPLES

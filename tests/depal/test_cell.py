@@ -15,7 +15,7 @@ from depal.cell import Cell, CellRobot, load_layout, suction
 from depal.cell.perception import VisionSystem
 from depal.selection.cases import GraspMode
 
-from .conftest import box, settled_cell
+from .conftest import box, look, settled_cell
 
 # a small pallet: two cases side by side, one on the left one, one behind
 SMALL = [
@@ -52,7 +52,7 @@ def test_layout_is_the_papers_cell() -> None:
 def test_pick_from_the_top_and_place_into_a_trolley() -> None:
     cell = _cell(SMALL)
     robot = CellRobot(cell, speed=1.0, seed=3)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     cell.labels["c"] = "+x"  # its label on the side away from the robot
     steps = [robot.approach("c"), robot.grasp()]
     assert all(s.ok for s in steps), [s.reason for s in steps]
@@ -79,7 +79,7 @@ def test_horizontal_grasp_from_the_front_face() -> None:
     cell = _cell([box("base", (1.1, -0.25, 0.0), (1.5, 0.25, 0.3)),
                   box("up", (1.15, -0.2, 0.3), (1.45, 0.15, 0.52))])
     robot = CellRobot(cell, seed=1)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("up", "horizontal").ok
     tcp = cell.tcp_pose("horizontal")
     assert tcp.rotation[:, 2] @ np.array([1.0, 0.0, 0.0]) > 0.999  # pad normal +x
@@ -92,7 +92,7 @@ def test_horizontal_grasp_from_the_front_face() -> None:
 def test_suction_needs_the_pad_on_the_right_face() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     # the vertical pad lies on the top face; the horizontal one is elsewhere
     refused = suction.grasp(cell, "a", "horizontal")
@@ -131,7 +131,7 @@ def test_same_seed_same_world() -> None:
     for _ in range(2):
         cell = _cell(SMALL, seed=7)
         robot = CellRobot(cell, seed=7)
-        robot.look()  # what the skills know of the cases is what the camera saw
+        look(robot)  # what the skills know of the cases is what the camera saw
         assert robot.approach("c").ok and robot.grasp().ok
         poses.append((cell.time, cell.arm(), {k: cell.box_pose(k)[0] for k in cell.boxes}))
         cell.close()

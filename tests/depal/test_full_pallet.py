@@ -160,8 +160,9 @@ def test_a_case_over_the_payload_is_left_and_reported():
     # 40 kg and the 29 kg gripper make more than the KR60's 60 kg; 8 kg is fine
     boxes = [box("heavy", (1.0, -0.35, 0.0), (1.4, -0.05, 0.25)),
              box("light", (1.0, 0.05, 0.0), (1.4, 0.35, 0.25))]
-    boxes = [b.model_copy(update={"barcode": code, "weight": kg}) for b, code, kg in
-             zip(boxes, ("8001234567804", "8001234567811"), (40.0, 8.0), strict=True)]
+    boxes = [b.model_copy(update={"barcode": code, "weight": kg, "label_face": "+z"})
+             for b, code, kg in zip(boxes, ("8001234567804", "8001234567811"), (40.0, 8.0),
+                                    strict=True)]
     summary, _, job = _run(RunConfig(pallet=Pallet(boxes=boxes), read_chance=1.0))
     left = dict(summary.failed)
     assert list(left) == ["heavy"] and left["heavy"].startswith("over the payload: 40.0 kg")

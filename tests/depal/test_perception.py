@@ -21,7 +21,7 @@ from depal.cell.world import Cell
 from depal.errors import DataError
 from depal.selection.generator import PalletSpec, generate_pallet
 
-from .conftest import box, settled_cell
+from .conftest import box, look, settled_cell
 
 
 def _rectangle_points(yaw: float, size=(0.4, 0.3), step=0.009, z=0.5) -> np.ndarray:
@@ -79,7 +79,7 @@ def test_the_planning_scene_holds_what_the_camera_saw_not_the_simulator() -> Non
         box("lid", (1.0, -0.3, 0.4), (1.75, 0.3, 0.6)),
     ])
     robot = CellRobot(cell, seed=0)
-    robot.look()
+    look(robot)
     robot._sync()
     assert "hidden" not in robot.scene.box_ids()
     assert {"front", "lid"} <= set(robot.scene.box_ids())
@@ -111,3 +111,33 @@ def test_a_negative_depth_noise_is_refused_naming_the_field(tmp_path) -> None:
     with pytest.raises(DataError) as err:
         load_layout(path)
     assert "camera.depth_noise" in str(err.value.problems)
+
+
+def _heavy_case_taken_at(offset_y: float):
+    """A 40 kg case (0.6 m wide) taken with the pad ``offset_y`` off its centre (the cell
+    told so), carried to a trolley: the transfer's report."""
+    heavy = box("heavy", (1.0, -0.3, 0.0), (1.4, 0.3, 0.3)).model_copy(update={"weight": 40.0})
+    cell = settled_cell([heavy])
+    robot = CellRobot(cell, seed=0)
+    look(robot)
+    seen = robot.knowledge.pallet["heavy"]
+    # the cell believes the case stands off to the side: its pad lands off its centre
+    robot.knowledge.pallet["heavy"] = seen.model_copy(update={
+        "center": (seen.center[0], seen.center[1] + offset_y, seen.center[2]),
+        "size": (seen.size[0], 0.1, seen.size[2]), "weight": 40.0})
+    assert robot.approach("heavy", "vertical").ok
+    lift = robot.grasp()
+    return cell, lift
+
+
+def test_a_heavy_case_taken_centrally_holds() -> None:
+    cell, lift = _heavy_case_taken_at(0.0)
+    assert lift.ok, lift.reason
+    assert cell.held is not None
+
+
+def test_a_heavy_case_taken_at_its_edge_slips() -> None:
+    # 40 kg 25 cm off the pad's centre: the moment peels the 160 mm pad off
+    cell, lift = _heavy_case_taken_at(0.25)
+    assert not lift.ok and lift.reason.startswith("slips: ")
+    assert cell.held is None

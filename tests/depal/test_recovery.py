@@ -12,7 +12,7 @@ pytest.importorskip("ompl")
 
 from depal.cell import Cell, CellRobot, load_layout
 
-from .conftest import box, settled_cell
+from .conftest import box, look, settled_cell
 
 _cell = settled_cell
 
@@ -31,7 +31,7 @@ def _into_the_case(robot: CellRobot, depth: float) -> np.ndarray:
 def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     cell.set_arm(_into_the_case(robot, 0.06))  # a fault: the pad 6 cm into the case
     robot._sync()
@@ -45,7 +45,7 @@ def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
 def test_a_back_off_that_cannot_go_straight_back_escapes_instead() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     # a fault: a case falls onto the arm's way back (between the pad and the pre-grasp)
     tcp = cell.tcp_pose("vertical").translation
@@ -66,7 +66,7 @@ def test_every_compartment_is_reachable_or_marked_unreachable() -> None:
     layout = load_layout()
     cell = Cell(layout, seed=0)
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     usable = layout.locations()
     marked = set(layout.compartments()) - set(usable)
     assert marked, "the default cell marks its lower compartments"
@@ -80,7 +80,7 @@ def test_every_compartment_is_reachable_or_marked_unreachable() -> None:
 def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
     cell = _cell([box("a", (1.0, -0.15, 0.0), (1.3, 0.15, 0.2))])
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     steps = [robot.approach("a"), robot.grasp(), robot.transfer(comp), robot.release()]
     assert all(s.ok for s in steps), [s.reason for s in steps]
     assert cell.compartment_of("a") == comp
@@ -89,7 +89,7 @@ def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
 def test_a_blocked_lift_lets_the_case_go_and_backs_away() -> None:
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
-    robot.look()  # what the skills know of the cases is what the camera saw
+    look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
     # a fault: two beams hang over the case's edges, beside the gripper, too close to
     # lift it even 5 cm

@@ -23,6 +23,7 @@ __all__ = [
     "CellBounds",
     "CellLayout",
     "Compartment",
+    "GripperSpec",
     "PalletSpec",
     "PedestalSpec",
     "ReaderSpec",
@@ -124,6 +125,31 @@ class CameraSpec(_Spec):
     """Share of depth pixels the sensor drops (no reading)."""
 
 
+class GripperSpec(_Spec):
+    """The suction gripper: how much each module's foam pad holds (defaults: a 160 mm
+    square foam pad on cardboard at −60 kPa)."""
+
+    pad: Vec2 = (0.16, 0.16)
+    """Each module's pad, width × height (m)."""
+    vacuum_kpa: float = Field(default=60.0, gt=0.0, le=100.0)
+    """The vacuum under the pad (kPa below ambient)."""
+    efficiency: float = Field(default=0.5, gt=0.0, le=1.0)
+    """The share of vacuum × area a foam pad holds on cardboard (leaks, the foam's give)."""
+    friction: float = Field(default=0.5, gt=0.0, le=1.5)
+    """Pad on cardboard: what holds a load along the face (a side grasp's weight)."""
+    body: Vec2 = (0.18, 0.18)
+    """The gripper's own footprint (m): no pad is larger."""
+
+    @model_validator(mode="after")
+    def _pad_fits(self) -> GripperSpec:
+        if any(p <= 0 for p in self.pad):
+            raise ValueError(f"pad: {self.pad[0]:g} × {self.pad[1]:g} m must be positive")
+        if self.pad[0] > self.body[0] or self.pad[1] > self.body[1]:
+            raise ValueError(f"pad: {self.pad[0]:g} × {self.pad[1]:g} m is larger than the "
+                             f"gripper ({self.body[0]:g} × {self.body[1]:g} m)")
+        return self
+
+
 class CellBounds(_Spec):
     x: Vec2
     y: Vec2
@@ -140,6 +166,7 @@ class CellLayout(_Spec):
     storage: list[StorageSpec]
     reader: ReaderSpec
     camera: CameraSpec
+    gripper: GripperSpec = GripperSpec()
     exception_location: str = Field(
         description="where a case goes whose barcode names no product (a reachable compartment)")
     source: Path | None = Field(default=None, exclude=True)

@@ -163,7 +163,7 @@ class VisionSystem:
         min_label_pixels: int = 10,
         min_label_share: float = 0.6,
         read_chance: float = 1.0,
-        max_depth: float = 0.6,
+        max_depth: float = 0.2,
         column_size: float = 0.05,
         unreadable: Collection[str] = (),
     ) -> None:
@@ -184,7 +184,8 @@ class VisionSystem:
         """The share of those the image must show (the rest hidden by what is in front)."""
         self.read_chance = read_chance
         self.max_depth = max_depth
-        """The deepest a case seen only from the front is assumed to be (m)."""
+        """How deep a case seen only from the front is taken to be (m), until its barcode
+        is read: shallow, so that what stands behind it is not thought to rest on it."""
         self.column_size = column_size
         """The side (m) of the height field's columns over what no perceived case explains."""
         self.unreadable = frozenset(unreadable)
@@ -259,6 +260,7 @@ class VisionSystem:
                                     _hidden_sides(seg.fit, box), seg.by_arm)
             if detected and box is not None:
                 boxes.append(box)
+        boxes = _stand_on(boxes, set(self.read))
         explained = {cell.boxes[k] for k, v in views.items() if v.detected}
         explained |= {cell.boxes[k] for k in skip if k in cell.boxes}
         explained |= set(cell.static.bodies) | {cell.robot.body}
@@ -501,6 +503,31 @@ class VisionSystem:
         pts = self.camera.unproject(us.astype(float), vs.astype(float),
                                     frame.depth_buffer[vs, us])
         return int(cell.on_label(box_id, pts).sum()), expected
+
+
+def _stand_on(boxes: list[Box], known: set[str]) -> list[Box]:
+    """No perceived case reaches down into another: one whose bottom was only bounded
+    stands on the highest perceived top under it (the rest-on relation the dependency
+    graph needs, for what is not read yet). Cases read keep the manifest's height."""
+    rects = {b.id: rect_corners(np.array(b.center[:2]), b.yaw, np.array(b.size[:2]))
+             for b in boxes}
+    tops = {b.id: b.center[2] + b.size[2] / 2 for b in boxes}
+    out = []
+    for b in boxes:
+        top, bottom = tops[b.id], b.center[2] - b.size[2] / 2
+        if b.id not in known:
+            mine = rect_corners(np.array(b.center[:2]), b.yaw,
+                                np.maximum(np.array(b.size[:2]) - 0.02, 0.0))
+            under = [tops[o.id] for o in boxes if o.id != b.id
+                     and bottom + 0.01 < tops[o.id] < top - MIN_CASE_HEIGHT
+                     and _overlap_share(mine, rects[o.id]) >= MIN_SUPPORT]
+            if under:
+                bottom = max(under)
+                b = b.model_copy(update={
+                    "size": (b.size[0], b.size[1], top - bottom),
+                    "center": (b.center[0], b.center[1], (top + bottom) / 2)})
+        out.append(b)
+    return out
 
 
 def _grow(mask: np.ndarray, px: int) -> np.ndarray:

@@ -24,6 +24,7 @@ from typing import Concatenate, ParamSpec
 import numpy as np
 
 from depal.cell import suction
+from depal.cell.carrying import believed_carry, true_slip
 from depal.cell.escape import escape_path
 from depal.cell.frames import Pose
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
@@ -112,15 +113,12 @@ class CellRobot:
     query counter, so the same calls give the same motions.
 
     Every skill comes twice: ``approach(...)`` does it at once and returns the report;
-    ``approach_steps(...)`` is a generator that drives in slices of at most ``slice_s``
-    simulated seconds, yielding each slice's seconds, so that an executive can share the
-    time with other primitives and stop it between slices (:meth:`stop`).
+    ``approach_steps(...)`` drives in slices of at most ``slice_s`` simulated seconds,
+    yielding each, so that an executive can share the time and stop it between slices.
     """
 
-    SUCTION_S = 0.3
-    """Seconds for the vacuum to build up (or vent), whatever the speed."""
-    READ_S = 1.0
-    """Seconds the reader needs once the case is in place."""
+    SUCTION_S = 0.3  # seconds for the vacuum to build up (or vent), whatever the speed
+    READ_S = 1.0  # seconds the reader needs once the case is in place
 
     def __init__(
         self,
@@ -181,14 +179,6 @@ class CellRobot:
             off = held.tcp_to_box
             self.scene.set_held(held.size, TCP_FRAMES[held.mode],
                                 (off.translation, off.quaternion))
-
-    def look(self, vision: object | None = None) -> None:
-        """Perceive the pallet now (a default vision system of the cell when none is given)."""
-        from depal.cell.perception import VisionSystem
-
-        v = vision if isinstance(vision, VisionSystem) else VisionSystem.for_cell(
-            self.cell, seed=self.seed)
-        v.update(self.cell, self.knowledge)
 
     def _tcp(self, mode: GraspMode) -> Pose:
         """The TCP's pose from the joint encoders."""
@@ -271,8 +261,15 @@ class CellRobot:
         if not plan.ok:
             report.fail(f"no motion: {plan.reason}")
             return
-        traj = self._free([plan.path])
+        traj = self._free([plan.path]) if self.knowledge.held is None else believed_carry(
+            plan.path, self.knowledge, self.cell, self.kr60, self.speed)
         stop_at = None if stop_fraction is None else stop_fraction * traj.duration
+        slip = true_slip(traj, self.cell, self.kr60) if self.cell.held is not None else None
+        if slip is not None and (stop_at is None or slip[0] < stop_at):
+            yield from self._drive(report, traj, physics=False, stop_at=slip[0])
+            yield from self._drop(report)
+            report.reason = f"slipped: {slip[1]:.0f} N on a pad holding {slip[2]:.0f} N"
+            return
         yield from self._drive(report, traj, physics=False, stop_at=stop_at)
 
     def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
@@ -311,8 +308,7 @@ class CellRobot:
     # -- moving about --------------------------------------------------------------------------
 
     @_skill
-    def move_to_steps(self, q_goal: Sequence[float],
-                      ignore: frozenset[int] = frozenset()) -> Steps:
+    def move_to_steps(self, q_goal: Sequence[float], ignore: frozenset[int] = frozenset()) -> Steps:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
         report = MotionReport(True)
         yield from self._move(report, q_goal, ignore)
@@ -383,6 +379,9 @@ class CellRobot:
         if not attempt.ok:
             return report.fail(attempt.reason or "grasp failed")
         self._pending = None
+        if (slips := true_slip(None, self.cell, self.kr60)) is not None:  # the vacuum breaks
+            suction.release(self.cell)
+            return report.fail(f"slips: {slips[1]:.0f} N on a pad holding {slips[2]:.0f} N")
         # what the pad holds is the case as perceived, at the TCP the encoders give
         assert self._target is not None and self._target.id == box_id
         self.knowledge.hold(self._target, self._tcp(sol.target.mode), sol.target.mode)
@@ -551,6 +550,8 @@ class CellRobot:
                     return report
             else:
                 yield from self._move(report, q_pre)
+            if report.dropped:
+                return report  # it slipped on the way
             if not report.ok:
                 report.ok, report.reason = True, None
                 continue

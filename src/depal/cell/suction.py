@@ -13,10 +13,13 @@ import numpy as np
 import pybullet as p
 
 from depal.cell.frames import Pose
+from depal.cell.layout import GripperSpec
 from depal.cell.world import Cell, GraspAttempt, Held, quat_matrix
 from depal.selection.cases import GraspMode
 
-__all__ = ["GRIPPER_LINKS", "PAD_LINKS", "grasp", "release"]
+__all__ = ["GRAVITY", "GRIPPER_LINKS", "PAD_LINKS", "grasp", "hold_n", "load_n", "release"]
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
 
 PAD_LINKS = {GraspMode.VERTICAL: "pad_vertical", GraspMode.HORIZONTAL: "pad_horizontal"}
 GRIPPER_LINKS = ("flange", "gripper", "pad_vertical", "pad_horizontal", "tcp_vertical",
@@ -83,6 +86,22 @@ def grasp(cell: Cell, box_id: str, mode: GraspMode | str, *, max_gap: float = 0.
     tcp_to_box = tcp.inverse() @ Pose.from_quaternion(pos, quat)
     cell.held = Held(box_id, mode, PAD_LINKS[mode], cid, tcp_to_box, (rel_pos, rel_orn))
     return GraspAttempt(True)
+
+
+def hold_n(spec: GripperSpec, mode: GraspMode | str) -> float:
+    """What a pad holds (N): vacuum × area × efficiency; on a side face, the case's weight
+    runs along the face and friction holds it."""
+    force = spec.vacuum_kpa * 1000.0 * spec.pad[0] * spec.pad[1] * spec.efficiency
+    return force if GraspMode(mode) is GraspMode.VERTICAL else force * spec.friction
+
+
+def load_n(spec: GripperSpec, mass: float, offset: float, accel: np.ndarray) -> float:
+    """What the pad must hold (N) for a case of ``mass`` whose centre of mass lies
+    ``offset`` metres from the pad's centre along the face, accelerated by ``accel``:
+    the force m (a − g), and the moment of the offset taken by the pad's nearer edge."""
+    force = mass * float(np.linalg.norm(np.asarray(accel, dtype=float) - GRAVITY))
+    lever = min(spec.pad) / 2
+    return force * (1.0 + offset / lever)
 
 
 def release(cell: Cell) -> str | None:
