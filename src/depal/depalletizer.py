@@ -186,7 +186,7 @@ class Depalletizer:
             if why is None:
                 return mode
             if why.startswith(("no room", "cannot place")):
-                if self.placed.get(target):
+                if self._occupied(target):
                     self.location_full(world, target, box.id, why)
                     return None
                 # no place in its location with nothing in it: it never fits there
@@ -224,7 +224,7 @@ class Depalletizer:
         now = self.cell.time
         if unit in self.exchanging:
             return  # an empty one is on its way
-        if not self.placed.get(location):
+        if not self._occupied(location):
             world.set(box, "given_up", f"does not fit in {location}, even empty ({why})")
             return
         due = now + self.exchange_time
@@ -238,15 +238,18 @@ class Depalletizer:
             if due > now + 1e-9:
                 continue
             comps = {c for c in self.cell.compartments if c.startswith(unit + "/")}
+            units = [self.cell.compartments[c] for c in comps]
             for box in list(self.cell.boxes):
                 if self.cell.held is not None and self.cell.held.box == box:
                     continue
-                stored = box in self.backend.stored or box in self.backend.stored_before
-                if stored and self.cell.compartment_of(box) in comps:
+                # the trolley leaves with what is in it or lies on it (a case that came to
+                # rest astride a wall too: staff sort it out)
+                centre = self.cell.box_pose(box)[0]
+                if any(np.all(np.abs(u.local(centre)[0, :2]) <= u.size[:2] / 2 + 0.05)
+                       and u.local(centre)[0, 2] > -u.size[2] / 2 - 0.05 for u in units):
                     self.cell.remove_box(box)
             # what the cell believed stood in the unit leaves with it, whatever it was
             know = self.robot.knowledge
-            units = [self.cell.compartments[c] for c in comps]
             know.forget([b for b, bel in list(know.placed.items())
                          if any(u.contains(bel.corners(), tol=0.05) for u in units)])
             del self.exchanging[unit]
@@ -257,6 +260,15 @@ class Depalletizer:
                     ex.done_s = due
             self.db.notice("exchanged", due, location=unit)
             self.backend.stale = True
+
+    def _occupied(self, location: str) -> bool:
+        """Whether anything stands in ``location``: a case stored there since its unit was
+        emptied, or one the cell let go there that did not come to rest inside."""
+        if self.placed.get(location):
+            return True
+        comp = self.cell.compartments[location]
+        return any(comp.contains(b.corners(), tol=0.05)
+                   for b in self.robot.knowledge.placed.values())
 
     def next_exchange(self) -> float | None:
         return min(self.exchanging.values()) if self.exchanging else None

@@ -301,6 +301,8 @@ class KR60Backend:
                     yield from self.after_drop(ctx, box)
                     return
                 if report.ok:
+                    # the station's height sensor: how far down the case reaches
+                    robot.knowledge.learn_bottom(cell.measure_bottom(box), robot.tcp_now())
                     ctx.world.set(box, "at_reader", True)
                     return
                 rec.reader_turns += 1  # that face cannot be shown: the next one

@@ -548,3 +548,21 @@ def test_a_version_1_file_gains_the_notices_table(db_file: Path) -> None:
         db.notice("location_full", 7.5, location="trolley5/2", detail="no room")
         assert db.notices() == [{"time": 7.5, "kind": "location_full", "location": "trolley5/2",
                                  "box": None, "detail": "no room"}]
+
+
+def test_a_version_2_manifest_gains_its_label_columns(db_file: Path) -> None:
+    # a manifest table as schema 2 made it: no label columns
+    raw = sqlite3.connect(db_file)
+    raw.execute("DROP TABLE IF EXISTS manifest")
+    raw.execute("""CREATE TABLE manifest (seq INTEGER PRIMARY KEY, id TEXT NOT NULL UNIQUE,
+        barcode TEXT, weight REAL, size_x REAL NOT NULL, size_y REAL NOT NULL,
+        size_z REAL NOT NULL, center_x REAL NOT NULL, center_y REAL NOT NULL,
+        center_z REAL NOT NULL, yaw REAL NOT NULL DEFAULT 0)""")
+    raw.execute("INSERT INTO manifest VALUES (0, 'b1', '8001234567804', 5.0, 0.3, 0.3, 0.3, "
+                "1.2, 0.0, 0.15, 0.0)")
+    raw.execute("PRAGMA user_version = 2")
+    raw.commit()
+    raw.close()
+    with LogisticsDB(db_file) as db:
+        (b1,) = db.manifest().boxes
+    assert b1.id == "b1" and b1.label_face is None and b1.label_readable

@@ -102,15 +102,21 @@ def test_depth_noise_is_seeded_and_drops_pixels() -> None:
     assert 0.002 < np.nanstd(a) < 0.004
 
 
-def test_a_negative_depth_noise_is_refused_naming_the_field(tmp_path) -> None:
+def _refused(tmp_path, change) -> str:
+    """The problems ``load_layout`` reports for the default cell file with ``change`` made."""
     data = json.loads((ROBOTS_DIR / "cell.json").read_text(encoding="utf-8"))
-    data["camera"]["depth_noise"] = -0.001
+    change(data)
     data["robot"]["urdf"] = str(ROBOTS_DIR / data["robot"]["urdf"])
     path = tmp_path / "cell.json"
     path.write_text(json.dumps(data), encoding="utf-8")
     with pytest.raises(DataError) as err:
         load_layout(path)
-    assert "camera.depth_noise" in str(err.value.problems)
+    return str(err.value.problems)
+
+
+def test_a_negative_depth_noise_is_refused_naming_the_field(tmp_path) -> None:
+    problems = _refused(tmp_path, lambda d: d["camera"].update(depth_noise=-0.001))
+    assert "camera.depth_noise" in problems
 
 
 def _heavy_case_taken_at(offset_y: float):
@@ -141,3 +147,17 @@ def test_a_heavy_case_taken_at_its_edge_slips() -> None:
     cell, lift = _heavy_case_taken_at(0.25)
     assert not lift.ok and lift.reason.startswith("slips: ")
     assert cell.held is None
+
+
+def test_a_label_face_outside_the_five_is_refused_naming_the_field() -> None:
+    from depal.selection.pallet import parse_pallet
+
+    with pytest.raises(DataError) as err:
+        parse_pallet({"boxes": [{"id": "b1", "size": [0.3, 0.3, 0.3],
+                                     "center": [1.2, 0.0, 0.15], "label_face": "up"}]})
+    assert "box b1: label_face" in str(err.value.problems) and "'+z'" in str(err.value.problems)
+
+
+def test_a_pad_larger_than_the_gripper_is_refused_naming_the_field(tmp_path) -> None:
+    problems = _refused(tmp_path, lambda d: d.update(gripper={"pad": [0.3, 0.3]}))
+    assert "gripper: pad: 0.3 × 0.3 m is larger than the gripper" in problems

@@ -138,6 +138,21 @@ class Knowledge:
         if known is not None:
             self.learn_size(known.size)
 
+    def learn_bottom(self, bottom_z: float, tcp: Pose) -> None:
+        """The held case's lowest point was measured at ``bottom_z``: its height follows
+        (its top, held by the pad or seen by the camera, stays where it is)."""
+        h = self.held
+        if h is None or (h.box.barcode is not None and h.box.barcode in self.manifest):
+            return  # the manifest's size is better
+        now = self.held_at(tcp)
+        top = float(now.corners()[:, 2].max())
+        height = max(top - bottom_z, 0.05)
+        rot = now.pose.rotation
+        vertical = int(np.argmax(np.abs(rot[2, :])))  # the case axis nearest the world z
+        size = list(h.size)
+        size[vertical] = height
+        self.learn_size(size)
+
     def learn_size(self, size: Sequence[float]) -> None:
         """The held case's true size (from the manifest, its barcode read).
 

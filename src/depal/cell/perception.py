@@ -260,7 +260,8 @@ class VisionSystem:
                                     _hidden_sides(seg.fit, box), seg.by_arm)
             if detected and box is not None:
                 boxes.append(box)
-        boxes = _stand_on(boxes, set(self.read))
+        # front-only cases keep their bottoms: their own tops are what the rest stand on
+        boxes = _stand_on(boxes, set(self.read) | {k for k, f in fits.items() if f.front_only})
         explained = {cell.boxes[k] for k, v in views.items() if v.detected}
         explained |= {cell.boxes[k] for k in skip if k in cell.boxes}
         explained |= set(cell.static.bodies) | {cell.robot.body}
@@ -505,17 +506,18 @@ class VisionSystem:
         return int(cell.on_label(box_id, pts).sum()), expected
 
 
-def _stand_on(boxes: list[Box], known: set[str]) -> list[Box]:
+def _stand_on(boxes: list[Box], keep: set[str]) -> list[Box]:
     """No perceived case reaches down into another: one whose bottom was only bounded
     stands on the highest perceived top under it (the rest-on relation the dependency
-    graph needs, for what is not read yet). Cases read keep the manifest's height."""
+    graph needs, for what is not read yet). Those in ``keep`` (read: the manifest's
+    height) stay as they are."""
     rects = {b.id: rect_corners(np.array(b.center[:2]), b.yaw, np.array(b.size[:2]))
              for b in boxes}
     tops = {b.id: b.center[2] + b.size[2] / 2 for b in boxes}
     out = []
     for b in boxes:
         top, bottom = tops[b.id], b.center[2] - b.size[2] / 2
-        if b.id not in known:
+        if b.id not in keep:
             mine = rect_corners(np.array(b.center[:2]), b.yaw,
                                 np.maximum(np.array(b.size[:2]) - 0.02, 0.0))
             under = [tops[o.id] for o in boxes if o.id != b.id

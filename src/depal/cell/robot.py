@@ -29,7 +29,7 @@ from depal.cell.escape import escape_path
 from depal.cell.frames import Pose
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
-from depal.cell.knowledge import Believed, Knowledge
+from depal.cell.knowledge import Knowledge
 from depal.cell.motion import MotionReport, Steps, complete
 from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
@@ -184,9 +184,9 @@ class CellRobot:
         """The TCP's pose from the joint encoders."""
         return self.kr60.fk(self.cell.arm(), TCP_FRAMES[mode])
 
-    def _held_now(self) -> Believed:
-        """The held case where the cell believes it is now (the TCP from the encoders)."""
-        return self.knowledge.held_at(self._tcp(self.knowledge.held.mode))  # type: ignore[union-attr]
+    def tcp_now(self) -> Pose:
+        """The held pad's TCP pose, from the joint encoders."""
+        return self._tcp(self.knowledge.held.mode)  # type: ignore[union-attr]
 
     def _let_go_here(self, onto_pallet: bool) -> None:
         """The pad lets go: the case stands where the TCP held it (on the pallet, or placed)."""
@@ -194,9 +194,9 @@ class CellRobot:
             (self.knowledge.put_back if onto_pallet else self.knowledge.place)(self._tcp(h.mode))
 
     def _corners(self, box_id: str) -> np.ndarray:
-        h = self.knowledge.held
+        h, know = self.knowledge.held, self.knowledge
         held = h is not None and h.box.id == box_id
-        return self._held_now().corners() if held else self.knowledge.corners(box_id)
+        return know.held_at(self.tcp_now()).corners() if held else know.corners(box_id)
 
     def _free(self, paths: list[np.ndarray]) -> Trajectory:
         return time_parameterise(paths, self.kr60.vmax, self.speed)
@@ -488,7 +488,7 @@ class CellRobot:
         if held is None:
             return report.fail("nothing held")
         self._sync()
-        believed = self._held_now()
+        believed = self.knowledge.held_at(self.tcp_now())
         case_rot, centre = facing_the_reader(believed.pose.rotation, believed.size, turn,
                                              self.cell.layout.reader)
         frame = TCP_FRAMES[held.mode]
@@ -531,7 +531,7 @@ class CellRobot:
         if comp is None:
             return report.fail(f"no compartment {compartment}")
         self._sync()
-        believed = self._held_now()
+        believed = self.knowledge.held_at(self.tcp_now())
         size = np.array(believed.size)
         tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
         options = self.placing.options(held.mode, tcp_to_box, believed.pose, size, comp,

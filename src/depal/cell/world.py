@@ -468,6 +468,11 @@ class Cell:
         return ((np.abs(rel @ normal) < tol) & (np.abs(rel @ across) <= hw)
                 & (np.abs(rel @ up) <= hh))
 
+    def measure_bottom(self, box_id: str) -> float:
+        """The reader station's height sensor: how high the held case's lowest point is
+        (a laser under the window's side looking up; ±2 mm noise)."""
+        return float(self.corners(box_id)[:, 2].min() + self.rng.normal(0.0, 0.002))
+
     def reader_reads(self, box_id: str) -> bool:
         """Whether the reader reads the case's label: readable, facing the window (within
         30°), within the reader's range of it and inside the window's extent."""
