@@ -43,6 +43,9 @@ class PalletSpec:
     gap: float = 0.02
     """Largest handling gap between a case and the edges of its cell."""
     density: tuple[float, float] = (100.0, 400.0)
+    max_weight: float = 25.0
+    """The heaviest case (kg): what a person may lift by hand (EU guidance), so what a
+    supermarket packs; a dense large case is capped to it."""
 
 
 def _partition(
@@ -125,7 +128,8 @@ def generate_pallet(
                         barcode=_ean13(rng),
                         size=(size_x, size_y, case_height),
                         center=(cx, cy, bottom + case_height / 2),
-                        weight=round(volume * rng.uniform(*spec.density), 2),
+                        weight=round(min(volume * rng.uniform(*spec.density),
+                                         spec.max_weight), 2),
                     )
                 )
                 bottom += case_height
