@@ -28,11 +28,17 @@ def _into_the_case(robot: CellRobot, depth: float) -> np.ndarray:
     return inside
 
 
-def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
+def _on_top_of_a():
+    """One case "a", seen by the camera; the arm's pad just put on its top."""
     cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
     robot = CellRobot(cell, seed=0)
     look(robot)  # what the skills know of the cases is what the camera saw
     assert robot.approach("a", "vertical").ok
+    return cell, robot
+
+
+def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
+    cell, robot = _on_top_of_a()
     cell.set_arm(_into_the_case(robot, 0.06))  # a fault: the pad 6 cm into the case
     robot._sync()
     assert robot.scene.in_collision(cell.arm())
@@ -43,10 +49,7 @@ def test_an_arm_that_starts_inside_a_case_escapes_and_goes_on() -> None:
 
 
 def test_a_back_off_that_cannot_go_straight_back_escapes_instead() -> None:
-    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
-    robot = CellRobot(cell, seed=0)
-    look(robot)  # what the skills know of the cases is what the camera saw
-    assert robot.approach("a", "vertical").ok
+    cell, robot = _on_top_of_a()
     # a fault: a case falls onto the arm's way back (between the pad and the pre-grasp)
     tcp = cell.tcp_pose("vertical").translation
     cell.load_pallet([box("lid", (tcp[0] - 0.15, tcp[1] - 0.15, tcp[2] + 0.05),
@@ -87,10 +90,7 @@ def test_a_case_can_be_stored_in_each_usable_compartment(comp: str) -> None:
 
 
 def test_a_blocked_lift_lets_the_case_go_and_backs_away() -> None:
-    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
-    robot = CellRobot(cell, seed=0)
-    look(robot)  # what the skills know of the cases is what the camera saw
-    assert robot.approach("a", "vertical").ok
+    cell, robot = _on_top_of_a()
     # a fault: two beams hang over the case's edges, beside the gripper, too close to
     # lift it even 5 cm
     pad = cell.tcp_pose("vertical").translation

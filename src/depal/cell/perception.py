@@ -141,6 +141,8 @@ class _Segment:
     points: np.ndarray
     fit: BoxFit | None
     by_arm: bool = False
+    pixel_uv: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
+    """(v, u) of every pixel of the segment (dropped depth readings included)."""
 
 
 class VisionSystem:
@@ -235,7 +237,7 @@ class VisionSystem:
         for seg in segments:
             box = self._box(seg, fits) if seg.fit is not None else None
             detected = box is not None and seg.pixels >= self.min_pixels
-            label_px, label_all = (self._label_pixels(cell, frame, seg.id) if seg.pixels
+            label_px, label_all = (self._label_pixels(cell, frame, seg) if seg.pixels
                                    else (0, 0))
             silhouette = 0
             recognised = False
@@ -310,13 +312,14 @@ class VisionSystem:
         mask = frame.segmentation == body
         pixels = int(mask.sum())
         by_arm = bool(np.any(mask & arm))
-        valid = mask & np.isfinite(frame.depth)
-        vs, us = np.nonzero(valid)
+        every = np.nonzero(mask)
+        valid = np.isfinite(frame.depth[every])
+        vs, us = every[0][valid], every[1][valid]
         if len(us) == 0:
-            return _Segment(box_id, pixels, np.zeros((0, 3)), None)
+            return _Segment(box_id, pixels, np.zeros((0, 3)), None, by_arm, every)
         pts = self.camera.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
         if not self._over_pallet(pts):
-            return _Segment(box_id, pixels, pts, None)
+            return _Segment(box_id, pixels, pts, None, by_arm, every)
 
         def occluded(samples: np.ndarray, top_z: float) -> np.ndarray:
             return self._occluded(frame, samples, top_z)
@@ -324,7 +327,7 @@ class VisionSystem:
         fit = fit_top(pts, occluded=occluded) or fit_front(pts)
         if fit is not None and self._bottom_seen(frame, pts, fit.lowest_z, body):
             fit = replace(fit, bottom_seen=True, lowest_z=_bottom_edge(pts, us, vs, frame))
-        return _Segment(box_id, pixels, pts, fit, by_arm)
+        return _Segment(box_id, pixels, pts, fit, by_arm, every)
 
     def _bottom_seen(self, frame: RGBDFrame, pts: np.ndarray, lowest: float,
                      body: int) -> bool:
@@ -483,10 +486,11 @@ class VisionSystem:
             return 0
         return _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
 
-    def _label_pixels(self, cell: Cell, frame: RGBDFrame, box_id: str) -> tuple[int, int]:
+    def _label_pixels(self, cell: Cell, frame: RGBDFrame, seg: _Segment) -> tuple[int, int]:
         """(seen, unoccluded) pixels of the case's label: those the image shows of it (the
         renderer's exact depth, a stand-in for the label's printed pattern, which
         TinyRenderer does not draw), and those it would cover with nothing in front."""
+        box_id = seg.id
         centre, normal, across, up = cell.label(box_id)
         to_cam = np.asarray(self.camera.position) - centre
         if float(to_cam @ normal) <= 0:
@@ -498,7 +502,7 @@ class VisionSystem:
         if not np.all(front):
             return 0, 0
         expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
-        vs, us = np.nonzero(frame.segmentation == cell.boxes[box_id])
+        vs, us = seg.pixel_uv
         if len(us) == 0 or expected == 0:
             return 0, expected
         pts = self.camera.unproject(us.astype(float), vs.astype(float),
