@@ -104,12 +104,12 @@ def test_the_selection_imports_no_simulator_and_no_other_part() -> None:
 
 
 CELL_LAYERS = [
-    ["frames", "box_fit"],
+    ["frames", "box_fit", "timing"],
     ["layout", "knowledge"],
-    ["kinematics", "placement"],
+    ["kinematics", "placement", "compute"],
     ["scene"],
     ["planning"],
-    ["world", "motion", "escape"],
+    ["world", "motion", "escape", "trajectories"],
     ["grasps", "suction", "camera"],
     ["perception", "placing", "carrying"],
     ["robot"],

@@ -79,6 +79,8 @@ class Depalletizer:
     """
 
     STUCK_TICKS = 1000
+    LOAD_HEIGHT = 1.8
+    """How high above the pallet a load may reach (m): the space the camera must see clear."""
 
     def __init__(
         self,
@@ -120,7 +122,9 @@ class Depalletizer:
             if row["id"] in self.exclude:
                 self.placed.setdefault(row["location"], set()).add(row["id"])
         self._idle = 0
+        self._world: World | None = None
         backend.on_no_place = self._no_place
+        self.robot.while_carrying = self._look_ahead
         backend.location_blocked = (
             lambda location: self.cell.layout.unit_of(location).id in self.exchanging)
 
@@ -138,6 +142,12 @@ class Depalletizer:
 
     def perceive(self, world: World) -> Perception:
         """One camera frame; ``detected``, ``known`` and ``barcode`` of each case into the world."""
+        self._world = world
+        for box, rec in self.backend.records.items():
+            if rec.barcode and rec.recognised_by == "reader":
+                # the tracker keeps a case's identity: one the reader read and the arm put
+                # back is that case, wherever its label faces now
+                self.vision.read.setdefault(box, rec.barcode)
         held = [self.cell.held.box] if self.cell.held is not None else []
         skip = self.exclude | set(self.backend.stored) | set(held)
         per = self.vision.update(self.cell, self.robot.knowledge, exclude=sorted(skip))
@@ -155,6 +165,27 @@ class Depalletizer:
         self.perception = per
         self.backend.stale = False
         return per
+
+    def _look_ahead(self) -> None:
+        """While the arm carries a case away: perceive the pallet it left as soon as the
+        camera sees it clear of the arm. The frame is interpreted while the arm moves on;
+        the next case is chosen from it without waiting for another."""
+        if not self.backend.stale or self._world is None or self.backend.dropped is not None:
+            return
+        if self.vision.pallet is None:
+            return
+        (x0, x1), (y0, y1), top = self.vision.pallet
+        region = np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1)
+                           for z in (top, top + self.LOAD_HEIGHT)])
+        points = self.cell.arm_points()
+        held = self.robot.knowledge.held
+        if held is not None:
+            points = np.vstack([points, self.robot.knowledge.held_at(self.robot.tcp_now())
+                                .corners()])
+        if self.vision.camera.blocks_view(points, region):
+            return
+        self.perceive(self._world)
+        self.robot.compute.in_parallel(self.cell.time)
 
     def on_pallet(self, world: World) -> list[Box]:
         """Every perceived case not stored: G's vertices, given up or not (a case given up

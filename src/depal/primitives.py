@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import logging
 import random
+from collections import Counter
 from collections.abc import Callable, Generator, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from depal.errors import DepalError
@@ -54,14 +55,25 @@ class BoxRecord:
     """Simulated time at which the first ``kr60_approach`` of the case started."""
     stored_at: float | None = None
     """Simulated time at which ``kr60_release`` ended with the case in its compartment."""
-    plan_s: float = 0.0
-    """Wall seconds spent planning the case's motions (OMPL, IK)."""
+    phases: Counter[str] = field(default_factory=Counter)
+    """Simulated seconds of the case's skills by phase (``plan`` and ``perceive``: the arm
+    waiting for the computer; docs/run.md)."""
     attempts: int = 0
     """Takes: how often the case was lifted (a case dropped in transit is taken again)."""
     drops: int = 0
     grasp_failures: int = 0
     reader_turns: int = 0
     """Side faces shown to the reader without a read (the next one is shown next)."""
+
+    @property
+    def plan_s(self) -> float:
+        """Simulated seconds the arm stood still for its motions to be worked out."""
+        return self.phases["plan"]
+
+    @property
+    def perceive_s(self) -> float:
+        """Simulated seconds the arm stood still for a camera frame to be interpreted."""
+        return self.phases["perceive"]
 
     @property
     def cycle_s(self) -> float | None:
@@ -81,6 +93,8 @@ class BoxRecord:
             "cycle_s": round(cycle, 3) if cycle is not None else None,
             "plan_s": round(self.plan_s, 3),
             "attempts": self.attempts,
+            "perceive_s": round(self.perceive_s, 3),
+            "phases": {k: round(v, 3) for k, v in sorted(self.phases.items()) if v > 0},
         }
 
 
@@ -140,8 +154,8 @@ class KR60Backend:
         self.dropped: str | None = None
         """The case that fell in transit and has not been perceived since."""
         self._unknown: set[str] = set()
-        self.motion_plan_s = 0.0
-        """Planning seconds of motions that belong to no case (going home, putting back)."""
+        self.motion_phases: Counter[str] = Counter()
+        """Simulated seconds of motions that belong to no case (going home, putting back)."""
 
     def location_for(self, box: str, barcode: str) -> str:
         """Where the logistics side stores the product, or the cell's exception location
@@ -204,12 +218,9 @@ class KR60Backend:
             yield -gap
 
     def skill(self, box: str | None, steps: Steps) -> Generator[float, None, MotionReport]:
-        """Run a skill's steps (re-yielding its seconds) and book its planning time."""
+        """Run a skill's steps (re-yielding its seconds) and book its time by phase."""
         report = yield from steps
-        if box is None:
-            self.motion_plan_s += report.plan_s
-        else:
-            self.record(box).plan_s += report.plan_s
+        (self.motion_phases if box is None else self.record(box).phases).update(report.phases)
         return report
 
     def check_collapses(self, handled: str | None = None) -> list[str]:
@@ -384,10 +395,10 @@ class KR60Backend:
             report = yield from self.skill(box, robot.release_steps())
             if not report.ok:
                 raise MotionError(report.reason)
-            self.stale = True
             self.check_collapses(box)
             ctx.world.unset(box, "taken")
             if not cell.in_compartment(box, target):
+                self.stale = True  # where it came to rest, the camera may see it
                 where = cell.compartment_of(box) or "outside every compartment"
                 self.give_up(ctx, box, f"released, but it came to rest {where}, not in {target}")
                 return

@@ -301,6 +301,8 @@ class DepalletizingRun:
         robot.knowledge.manifest = products(manifest.boxes)
         check = KR60GraspCheck(robot.kr60, planning_scene(cell.layout, robot=robot.kr60),
                                seed=cfg.seed)
+        robot.compute.watch(check.scene)  # Algorithm 1's grasp checks: the arm waits for them
+        robot.compute.watch(vision)
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
                                    on_stored=self._stored, warn=self._warn)
         self.backend.stored_before = set(self.stored_before)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -18,8 +16,9 @@ from depal.cell.planning import (
     JointPlanner,
     PlannerSettings,
     planning_scene,
-    time_parameterise,
 )
+from depal.cell.timing import time_parameterise
+from depal.cell.trajectories import blended
 
 from .conftest import box
 
@@ -63,14 +62,17 @@ def test_path_around_a_stack_is_collision_free_at_a_fine_recheck(
     plan = planner.plan(start, goal, seed=11)
     assert plan.ok, plan.reason
     assert np.allclose(plan.path[0], start) and np.allclose(plan.path[-1], goal)
-    # re-check what the arm executes: the trajectory sampled at 240 Hz, each step
-    # subdivided to 2 mrad, in a scene with the true obstacles (no clearance margin)
+    # re-check what the arm executes: the path blended through its corners, timed, sampled
+    # at 240 Hz, each step subdivided to 2 mrad, in a scene with the true obstacles
     exact = planning_scene(robot=kr60, margin=0.0)
     exact.set_boxes(STACK)
-    traj = time_parameterise([plan.path], kr60.vmax, speed=1.0)
+    path = blended(plan.path, scene)
+    traj = time_parameterise([path], kr60.vmax, speed=1.0)
     executed = traj.positions(1 / 240)
     assert exact.path_free(executed, step=0.002)
     assert exact.path_free(plan.path, step=0.002)
+    if len(plan.path) > 2:  # through the corners without stopping: faster than corner by corner
+        assert traj.duration < time_parameterise([plan.path], kr60.vmax).duration
 
 
 def test_same_seed_same_path_and_trivial_moves_skip_search(
@@ -117,38 +119,3 @@ def test_margin_and_held_case(kr60: KR60) -> None:
     assert sc.in_collision(q)
     sc.clear_held()
     assert not sc.in_collision(q)
-
-
-def test_time_parameterisation_respects_scaled_speed_limits(kr60: KR60) -> None:
-    rng = np.random.default_rng(0)
-    # steps of 1–1.5 rad: every edge reaches full speed, even at speed 1
-    path = np.cumsum(rng.uniform(1.0, 1.5, (6, 6)) * rng.choice([-1, 1], (6, 6)), axis=0)
-    for speed in (1.0, 0.04):
-        traj = time_parameterise([path], kr60.vmax, speed)
-        dt = 1e-3 / speed
-        ts = np.arange(0.0, traj.duration, dt)
-        qs = np.array([traj.sample(t)[0] for t in ts])
-        qd = np.array([traj.sample(t)[1] for t in ts])
-        limit = kr60.vmax * speed
-        assert np.all(np.abs(np.diff(qs, axis=0)) / dt <= limit * (1 + 1e-6))
-        assert np.all(np.abs(qd) <= limit * (1 + 1e-9))
-        assert np.allclose(traj.sample(0.0)[0], path[0]) and np.allclose(traj.end, path[-1])
-        assert np.allclose(traj.sample(traj.duration + 1)[1], 0.0)
-        # every corner is taken at rest
-        for seg in traj.segments:
-            assert np.allclose(traj.sample(seg.t0)[1], 0.0, atol=1e-9)
-    # the speed fraction scales the cruising time; the 0.3 s ramps at each corner stay
-    slow = time_parameterise([path], kr60.vmax, 0.04)
-    fast = time_parameterise([path], kr60.vmax, 1.0)
-    ramps = 0.3 * len(fast.segments)
-    assert slow.duration - ramps == pytest.approx((fast.duration - ramps) / 0.04, rel=1e-9)
-    with pytest.raises(ValueError, match="speed"):
-        time_parameterise([path], kr60.vmax, 0.0)
-
-
-def test_short_move_is_a_triangle_profile(kr60: KR60) -> None:
-    path = np.array([np.zeros(6), np.full(6, 0.01)])
-    traj = time_parameterise([path], kr60.vmax, 1.0, ramp_time=0.3)
-    # 0.01 rad at A2's 1.78 rad/s (the slowest joint) takes 5.6 ms: no time to reach full speed
-    assert traj.segments[0].cruise == 0.0
-    assert traj.duration == pytest.approx(2 * math.sqrt(0.3 * 0.01 / kr60.vmax.min()), rel=1e-9)

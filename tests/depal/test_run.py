@@ -35,7 +35,7 @@ from htnexec import EventKind
 SUMMARY_KEYS = ["boxes", "stored", "failed", "speed", "sim_time_s", "wall_time_s", "collapses",
                 "collapsed", "exchanges", "exchange_log", "per_box"]
 PER_BOX_KEYS = ["id", "barcode", "target", "grasp", "recognised_by", "cycle_s", "plan_s",
-                "attempts"]
+                "attempts", "perceive_s", "phases"]
 
 
 def quiet(_text: str) -> None:
@@ -70,6 +70,13 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
             assert row["recognised_by"] in ("vision", "reader")
             assert row["target"] == db.target_for(row["barcode"])
             assert 3 < row["cycle_s"] < 30 and row["plan_s"] >= 0 and row["attempts"] == 1
+            # the phases are the cycle's own time: the arm's skills, its waits for the
+            # computer among them (the rest: the logistics system's answer)
+            phases = row["phases"]
+            assert {"approach", "descend", "grasp", "lift", "transfer", "insert",
+                    "release", "retreat", "plan"} <= set(phases), phases
+            assert phases["plan"] == row["plan_s"] and row["perceive_s"] >= 0
+            assert 0.9 * row["cycle_s"] < sum(phases.values()) <= row["cycle_s"] + 0.01
         assert [s["id"] for s in shown["stored"]] == [r["id"] for r in data["per_box"]]
         assert shown["pending"] == []
         assert db.run_info()["status"] == "done"
@@ -206,8 +213,6 @@ def test_the_same_seed_gives_the_same_event_log_and_summary():
         summary, _, _ = run_job(RunConfig(seed=2, boxes=3), events)
         data = summary.to_json()
         data.pop("wall_time_s")
-        for row in data["per_box"]:
-            row.pop("plan_s")  # measured planning time (wall clock), not simulated
         runs.append(([e.to_dict() for e in events], data))
     (events_a, summary_a), (events_b, summary_b) = runs
     assert summary_a == summary_b
@@ -222,8 +227,9 @@ def test_cancelling_a_motion_is_a_safe_stop_that_keeps_the_case_held():
         ex = job.executive
         ex.allocate("depalletize(pallet)")
 
-        def on_the_way_to_the_reader() -> bool:
-            return any(n.name == "kr60_to_reader" and n.job is not None for n in ex.nodes())
+        def on_the_way_to_the_reader() -> bool:  # moving, not waiting for its plan
+            return job.robot.motion is not None and any(
+                n.name == "kr60_to_reader" and n.job is not None for n in ex.nodes())
 
         ex.run(until=on_the_way_to_the_reader)
         assert on_the_way_to_the_reader() and job.robot.motion is not None

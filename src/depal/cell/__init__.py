@@ -1,9 +1,11 @@
 """The simulated KR60 cell: layout, kinematics, physics, planning, suction, perception, skills.
 
 The modules import one way, each only from those before it:
-``frames`` (poses) → ``layout`` (the cell file) → ``kinematics`` (Pinocchio) and
-``placement`` (free spots in a compartment) → ``scene`` (static PyBullet bodies) →
-``planning`` (OMPL, time parameterisation) → ``world`` (the physics world), ``motion``
+``frames`` (poses), ``box_fit`` (cases from depth points) and ``timing`` (time-optimal
+timing of joint paths) → ``layout`` (the cell file) and ``knowledge`` (what the cell
+believes) → ``kinematics`` (Pinocchio), ``placement`` (free spots in a compartment) and
+``compute`` (the cell computer's time) → ``scene`` (static PyBullet bodies) →
+``planning`` (collision checks, OMPL) → ``world`` (the physics world), ``motion``
 (what a skill reports) and ``escape`` (out of a collision) → ``grasps`` (grasp targets and
 checks) and ``suction`` → ``perception`` (camera and vision) and ``placing`` (where and
 how a case goes into a compartment) → ``robot`` (the arm's skills).
@@ -25,9 +27,9 @@ _HOMES = {
     "KR60": "kinematics",
     "CollisionScene": "planning",
     "JointPlanner": "planning",
-    "Trajectory": "planning",
+    "Trajectory": "timing",
     "planning_scene": "planning",
-    "time_parameterise": "planning",
+    "time_parameterise": "timing",
     "Cell": "world",
     "KR60GraspCheck": "grasps",
     "grasp_poses": "grasps",

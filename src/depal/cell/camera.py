@@ -101,6 +101,17 @@ class Camera:
         """World points (n, 3) of pixels from metric depths along the optical axis."""
         return self.unproject(u, v, self.buffer_of(depth))
 
+    def blocks_view(self, points: np.ndarray, region: np.ndarray) -> bool:
+        """Whether any of ``points`` may stand between the camera and the box with corners
+        ``region``: inside the image rectangle the region covers and nearer than its far
+        side (conservative: the rectangle is larger than the region's outline)."""
+        corners, _ = self.project(region)
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        far = float(self.distance_along_axis(region).max())
+        uv, front = self.project(points)
+        inside = front & np.all((uv >= lo) & (uv <= hi), axis=1)
+        return bool(np.any(inside & (self.distance_along_axis(points) < far)))
+
     def distance_along_axis(self, points: np.ndarray) -> np.ndarray:
         """Metric depth (distance along the optical axis) of world points."""
         axis = np.asarray(self.target, dtype=float) - np.asarray(self.position, dtype=float)

@@ -19,8 +19,8 @@ import numpy as np
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.knowledge import Knowledge
 from depal.cell.layout import GripperSpec
-from depal.cell.planning import Trajectory, time_parameterise
 from depal.cell.suction import hold_n, load_n
+from depal.cell.timing import Trajectory, time_parameterise
 from depal.cell.world import Cell
 from depal.selection.cases import GraspMode
 
@@ -76,15 +76,17 @@ def slip_time(traj: Trajectory, kr60: KR60, frame: str, spec: GripperSpec, mode:
 
 
 def believed_carry(path: np.ndarray, knowledge: Knowledge, cell: Cell, kr60: KR60,
-                   speed: float) -> Trajectory:
-    """A free motion along ``path`` with the case the cell believes it holds, slowed to
-    what the pad holds: the manifest's weight, else the heaviest case the arm may lift."""
+                   speed: float, amax: np.ndarray) -> Trajectory:
+    """A free motion along ``path`` (joint accelerations ``amax``), with the case the cell
+    believes it holds slowed to what the pad holds: the manifest's weight, else the
+    heaviest case the arm may lift. With nothing held, just the motion."""
     h = knowledge.held
-    assert h is not None
+    if h is None:
+        return time_parameterise([path], kr60.vmax, speed, amax=amax)
     mass = h.box.weight or cell.layout.robot.payload_kg - cell.tool_mass
     offset = float(np.hypot(*h.tcp_to_box.translation[:2]))
-    return within_hold(lambda v: time_parameterise([path], kr60.vmax, v), speed, kr60,
-                       TCP_FRAMES[h.mode], cell.layout.gripper, h.mode, mass, offset)
+    return within_hold(lambda v: time_parameterise([path], kr60.vmax, v, amax=amax), speed,
+                       kr60, TCP_FRAMES[h.mode], cell.layout.gripper, h.mode, mass, offset)
 
 
 def true_slip(traj: Trajectory | None, cell: Cell, kr60: KR60

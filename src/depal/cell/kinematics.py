@@ -67,6 +67,8 @@ class KR60:
         self.vmax = np.array(self.model.velocityLimit, dtype=float)
         """Maximum joint speeds (rad/s), the KR 60-3 table."""
         self._fids = {f.name: i for i, f in enumerate(self.model.frames)}
+        self.ik_steps = 0
+        """IK iterations done so far: what the cell's computer is charged for (compute.py)."""
 
     # -- basics ----------------------------------------------------------------------------
 
@@ -165,6 +167,7 @@ class KR60:
         best = math.inf
         stalled = 0
         for _ in range(max_iter):
+            self.ik_steps += 1
             pin.framesForwardKinematics(model, data, q)
             cur = data.oMf[fid]
             if axis_free:

@@ -103,9 +103,23 @@ class Knowledge:
         self.columns: list[Believed] = []
         self.observations = 0
         self.manifest: dict[str, Box] = {}
+        self.heights: dict[str, float] = {}
+        """Case → its height as measured at the reader (for a case the manifest gives no
+        size): kept for a case put back, which the camera may not see whole again."""
         """Barcode → the manifest's case: what a barcode read tells of the held case."""
 
     # -- from the camera ---------------------------------------------------------------------
+
+    def measured(self, box: Box) -> Box:
+        """``box`` as perceived, with its height as measured at the reader if it was (its
+        top where the camera saw it)."""
+        height = self.heights.get(box.id)
+        if height is None or abs(height - box.size[2]) < 1e-6:
+            return box
+        top = box.center[2] + box.size[2] / 2
+        return box.model_copy(update={"size": (box.size[0], box.size[1], height),
+                                      "center": (box.center[0], box.center[1],
+                                                 top - height / 2)})
 
     def observe(
         self, boxes: Iterable[Box], columns: Iterable[Believed] = (),
@@ -147,6 +161,7 @@ class Knowledge:
         now = self.held_at(tcp)
         top = float(now.corners()[:, 2].max())
         height = max(top - bottom_z, 0.05)
+        self.heights[h.box.id] = height
         rot = now.pose.rotation
         vertical = int(np.argmax(np.abs(rot[2, :])))  # the case axis nearest the world z
         size = list(h.size)

@@ -155,6 +155,23 @@ class CellBounds(_Spec):
     y: Vec2
 
 
+class ComputeSpec(_Spec):
+    """What the cell's computer takes per unit of work: its thinking as simulated time.
+
+    Defaults measured on a 2-core x86-64 machine by ``benchmarks/bench_compute.py``
+    (least squares over the work of three whole runs); set them for a faster computer.
+    """
+
+    check_s: float = Field(default=3.0e-5, ge=0.0, le=1.0)
+    """One collision check of the arm (and the held case) in the planning scene."""
+    ik_step_s: float = Field(default=3.5e-5, ge=0.0, le=1.0)
+    """One iteration of the IK solver."""
+    frame_s: float = Field(default=0.024, ge=0.0, le=10.0)
+    """Rendering and segmenting one camera frame."""
+    pixel_s: float = Field(default=7.3e-6, ge=0.0, le=1.0)
+    """Fitting one pixel of a segment (back-projection, plane, rectangle)."""
+
+
 class CellLayout(_Spec):
     """``robots/cell.json``: where everything stands, in the robot frame (m, rad)."""
 
@@ -167,6 +184,7 @@ class CellLayout(_Spec):
     reader: ReaderSpec
     camera: CameraSpec
     gripper: GripperSpec = GripperSpec()
+    compute: ComputeSpec = ComputeSpec()
     exception_location: str = Field(
         description="where a case goes whose barcode names no product (a reachable compartment)")
     source: Path | None = Field(default=None, exclude=True)

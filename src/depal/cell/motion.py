@@ -7,12 +7,15 @@ seconds on its clock, and :func:`complete` runs one to its end at once.
 
 from __future__ import annotations
 
-from collections.abc import Generator
+import functools
+from collections import Counter
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
+from typing import Concatenate, ParamSpec, Protocol, TypeVar
 
-from depal.cell.planning import Trajectory
+from depal.cell.timing import Trajectory
 
-__all__ = ["MotionReport", "Steps", "complete"]
+__all__ = ["MotionReport", "Steps", "complete", "timed"]
 
 
 @dataclass(slots=True)
@@ -21,8 +24,8 @@ class MotionReport:
 
     ok: bool
     sim_s: float = 0.0
-    plan_s: float = 0.0
-    """Wall seconds spent working the motion out (IK, collision checks, OMPL)."""
+    phases: Counter[str] = field(default_factory=Counter)
+    """Simulated seconds by phase (``approach``, ``descend``, ``plan``, ...; docs/run.md)."""
     reason: str | None = None
     trajectories: list[Trajectory] = field(default_factory=list)
     dropped: bool = False
@@ -31,6 +34,11 @@ class MotionReport:
     def fail(self, reason: str) -> MotionReport:
         self.ok, self.reason = False, reason
         return self
+
+    @property
+    def plan_s(self) -> float:
+        """Simulated seconds the arm stood still while its motions were worked out."""
+        return self.phases["plan"]
 
 
 Steps = Generator[float, None, MotionReport]
@@ -44,3 +52,32 @@ def complete(steps: Steps) -> MotionReport:
             next(steps)
         except StopIteration as stop:
             return stop.value  # type: ignore[no-any-return]
+
+
+class _Timed(Protocol):
+    @property
+    def time(self) -> float: ...
+
+    @property
+    def phases(self) -> Counter[str]: ...
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R", bound=_Timed)
+
+
+def timed(steps: Callable[Concatenate[_R, _P], Steps]) -> Callable[Concatenate[_R, _P], Steps]:
+    """Set the report's ``sim_s`` (the simulated time the whole skill took) and ``phases``
+    (how that time divides, from the owner's running ``phases``)."""
+
+    @functools.wraps(steps)
+    def run(self: _R, *args: _P.args, **kwargs: _P.kwargs) -> Steps:
+        t0, before = self.time, Counter(self.phases)
+        report: MotionReport = yield from steps(self, *args, **kwargs)
+        report.sim_s = self.time - t0
+        report.phases = Counter(self.phases)
+        report.phases.subtract(before)
+        report.phases = +report.phases
+        return report
+
+    return run

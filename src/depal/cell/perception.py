@@ -194,6 +194,9 @@ class VisionSystem:
         """Cases whose label vision never reads (creased, glossy, printed on the back)."""
         self.read: dict[str, str | None] = {}
         """Case → the barcode vision read on it (once read, known in every later frame)."""
+        self.frames = 0
+        self.fitted = 0
+        """Frames interpreted and segment pixels fitted so far: the work compute.py prices."""
 
     @staticmethod
     def for_cell(cell: Cell, **options: Any) -> VisionSystem:
@@ -215,6 +218,8 @@ class VisionSystem:
         if knowledge.held is not None:
             skip.add(knowledge.held.box.id)
         per = self.perceive(cell, exclude=sorted(skip))
+        if knowledge.heights:
+            per = replace(per, boxes=[knowledge.measured(b) for b in per.boxes])
         knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()})
         return per
 
@@ -229,6 +234,8 @@ class VisionSystem:
                             + [cell.boxes[k] for k in skip if k in cell.boxes]), 2)
         segments = [self._segment(frame, box_id, body, arm) for box_id, body in
                     sorted(cell.boxes.items()) if box_id not in skip]
+        self.frames += 1
+        self.fitted += sum(s.pixels for s in segments)
         fits = self._front_tops({s.id: s.fit for s in segments if s.fit is not None})
         for seg in segments:
             seg.fit = fits.get(seg.id, seg.fit)

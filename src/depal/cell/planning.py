@@ -33,10 +33,8 @@ __all__ = [
     "MotionPlan",
     "PlannerSettings",
     "PlanningError",
-    "Trajectory",
     "box_pose",
     "planning_scene",
-    "time_parameterise",
 ]
 
 
@@ -182,6 +180,7 @@ class CollisionScene:
     def penetration(self, q: Sequence[float], ignore: frozenset[int] = frozenset()) -> float:
         """How deep (m, summed over contacts) the arm and the held case are in what
         :meth:`in_collision` counts: 0 exactly when ``q`` is free. What an escape lowers."""
+        self.checks += 1
         c = self.client
         self.set_configuration(q)
         c.performCollisionDetection()
@@ -306,6 +305,8 @@ class JointPlanner:
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
         self.settings = settings or PlannerSettings()
+        self.searches = 0
+        """RRTConnect searches run so far (a direct move needs none)."""
 
     def plan(
         self,
@@ -339,6 +340,7 @@ class JointPlanner:
 
         # OMPL's RNG is global: reseeding per query (with its "already started" message
         # silenced) makes each query reproducible whatever ran before it
+        self.searches += 1
         ou.setLogLevel(ou.LOG_NONE)
         ou.RNG.setSeed(int(seed) % 2_000_000_000 + 1)
         ou.setLogLevel(ou.LOG_WARN)
@@ -387,148 +389,6 @@ class JointPlanner:
         pts = np.array([path.getState(k)[0:n] for k in range(path.getStateCount())], dtype=float)
         pts[0], pts[-1] = qa, qb
         return MotionPlan(True, pts, solve_s, simplify_s, checks=scene.checks - checks0)
-
-
-# -- time parameterisation -----------------------------------------------------------------
-
-
-@dataclass(frozen=True, slots=True)
-class _Segment:
-    """One polyline run with a trapezoidal profile on its full-speed time u ∈ [0, u_total]."""
-
-    points: np.ndarray
-    knots: np.ndarray
-    """Cumulative full-speed time at each point (the slowest joint at its speed limit)."""
-    t0: float
-    ramp: float
-    """Seconds to reach full speed (or the peak, on a short segment)."""
-    cruise: float
-    peak: float
-    """Peak du/dt (1 = every edge at its limiting joint's scaled maximum speed)."""
-
-    @property
-    def duration(self) -> float:
-        return 2 * self.ramp + self.cruise
-
-    def u_at(self, t: float) -> tuple[float, float]:
-        """Path time u and its rate du/dt at local time t."""
-        acc = self.peak / self.ramp if self.ramp > 0 else 0.0
-        if t <= 0:
-            return 0.0, 0.0
-        if t < self.ramp:
-            return 0.5 * acc * t * t, acc * t
-        u_ramp = 0.5 * self.peak * self.ramp
-        if t < self.ramp + self.cruise:
-            return u_ramp + self.peak * (t - self.ramp), self.peak
-        td = min(t - self.ramp - self.cruise, self.ramp)
-        return (
-            u_ramp + self.peak * self.cruise + self.peak * td - 0.5 * acc * td * td,
-            self.peak - acc * td,
-        )
-
-    def state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        u, rate = self.u_at(t)
-        k = int(np.searchsorted(self.knots, u, side="right")) - 1
-        k = min(max(k, 0), len(self.points) - 2)
-        du = self.knots[k + 1] - self.knots[k]
-        if du <= 0:
-            return self.points[k + 1].copy(), np.zeros(self.points.shape[1])
-        frac = min(max((u - self.knots[k]) / du, 0.0), 1.0)
-        dq = self.points[k + 1] - self.points[k]
-        return self.points[k] + frac * dq, dq / du * rate
-
-
-@dataclass(frozen=True, slots=True)
-class Trajectory:
-    """Joint positions and velocities over time; stops (zero velocity) between segments."""
-
-    segments: tuple[_Segment, ...]
-    speed: float
-
-    @property
-    def duration(self) -> float:
-        return sum(s.duration for s in self.segments)
-
-    @property
-    def start(self) -> np.ndarray:
-        return self.segments[0].points[0].copy()
-
-    @property
-    def end(self) -> np.ndarray:
-        return self.segments[-1].points[-1].copy()
-
-    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(q, qd) at time t (clamped to [0, duration])."""
-        for seg in self.segments:
-            if t < seg.t0 + seg.duration:
-                return seg.state(t - seg.t0)
-        last = self.segments[-1]
-        return last.points[-1].copy(), np.zeros(last.points.shape[1])
-
-    def positions(self, dt: float) -> np.ndarray:
-        """Positions every ``dt`` seconds, the end included: what a controller would execute."""
-        n = max(1, math.ceil(self.duration / dt))
-        return np.array([self.sample(min(k * dt, self.duration))[0] for k in range(n + 1)])
-
-    def __add__(self, other: Trajectory) -> Trajectory:
-        shift = self.duration
-        moved = tuple(
-            _Segment(s.points, s.knots, s.t0 + shift, s.ramp, s.cruise, s.peak)
-            for s in other.segments
-        )
-        return Trajectory(self.segments + moved, self.speed)
-
-
-def time_parameterise(
-    paths: Sequence[np.ndarray],
-    vmax: Sequence[float],
-    speed: float = 1.0,
-    *,
-    ramp_time: float = 0.3,
-    stop_at_corners: bool = True,
-) -> Trajectory:
-    """A trajectory through ``paths`` with every joint within ``speed`` × its maximum speed.
-
-    Each polyline is run with one trapezoidal profile on its full-speed time (the time each
-    edge takes with its slowest joint at the limit), so no joint exceeds its limit and the
-    joints arrive together. With ``stop_at_corners`` each edge of a polyline is its own
-    segment: sparse planner paths have sharp corners, which a real arm takes at rest.
-    Dense polylines (straight Cartesian moves) should pass ``stop_at_corners=False``.
-    ``ramp_time`` is the time to reach full speed, independent of ``speed`` (a KUKA
-    override scales the whole motion).
-    """
-    if not 0 < speed <= 1:
-        raise ValueError(f"speed must be in (0, 1], got {speed}")
-    v = np.asarray(vmax, dtype=float) * speed
-    polylines: list[np.ndarray] = []
-    for path in paths:
-        pts = np.asarray(path, dtype=float)
-        if len(pts) < 2:
-            continue
-        if stop_at_corners:
-            polylines += [pts[k : k + 2] for k in range(len(pts) - 1)]
-        else:
-            polylines.append(pts)
-    segments: list[_Segment] = []
-    t0 = 0.0
-    for pts in polylines:
-        edge_t = np.max(np.abs(np.diff(pts, axis=0)) / v, axis=1)
-        knots = np.concatenate([[0.0], np.cumsum(edge_t)])
-        total = float(knots[-1])
-        if total <= 1e-12:
-            continue
-        if total >= ramp_time:  # reaches full speed: ramp up, cruise, ramp down
-            seg = _Segment(pts, knots, t0, ramp_time, total - ramp_time, 1.0)
-        else:  # short: a triangle with the same acceleration
-            peak = math.sqrt(total / ramp_time)
-            seg = _Segment(pts, knots, t0, ramp_time * peak, 0.0, peak)
-        segments.append(seg)
-        t0 += seg.duration
-    if not segments:
-        first = np.asarray(paths[0], dtype=float)[:1] if paths else np.zeros((1, len(v)))
-        pts = np.vstack([first, first])
-        segments.append(_Segment(pts, np.array([0.0, 0.0]), 0.0, 0.0, 0.0, 0.0))
-    return Trajectory(tuple(segments), speed)
 
 
 def planning_scene(

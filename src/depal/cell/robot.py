@@ -14,74 +14,31 @@ placed, the case it holds. The simulator's bodies are physics only: the arm's jo
 
 from __future__ import annotations
 
-import functools
 import math
-import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Concatenate, ParamSpec
 
 import numpy as np
 
 from depal.cell import suction
 from depal.cell.carrying import believed_carry, true_slip
+from depal.cell.compute import ComputeClock
 from depal.cell.escape import escape_path
 from depal.cell.frames import Pose
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.knowledge import Knowledge
-from depal.cell.motion import MotionReport, Steps, complete
+from depal.cell.motion import MotionReport, Steps, complete, timed
 from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
-from depal.cell.planning import (
-    JointPlanner,
-    PlannerSettings,
-    Trajectory,
-    planning_scene,
-    time_parameterise,
-)
+from depal.cell.planning import JointPlanner, PlannerSettings, planning_scene
+from depal.cell.timing import Trajectory, time_parameterise
+from depal.cell.trajectories import Touch, accelerations, blended, contact_caps
 from depal.cell.world import Cell
 from depal.selection.cases import Box, GraspMode
 
 __all__ = ["CellRobot"]
-
-
-_P = ParamSpec("_P")
-
-
-def _skill(
-    steps: Callable[Concatenate[CellRobot, _P], Steps],
-) -> Callable[Concatenate[CellRobot, _P], Steps]:
-    """Set the report's ``sim_s`` (the simulated time the whole skill took) and ``plan_s``.
-
-    ``plan_s`` is the wall time the skill spent working out its motion (IK, collision
-    checks, OMPL): all its computing, less simulating (driving, waiting, settling) and
-    less the time it was suspended between slices.
-    """
-
-    @functools.wraps(steps)
-    def run(self: CellRobot, *args: _P.args, **kwargs: _P.kwargs) -> Steps:
-        t0, sim_wall0 = self.cell.time, self.sim_wall
-        gen = steps(self, *args, **kwargs)
-        busy = 0.0
-        try:
-            while True:
-                start = time.perf_counter()
-                try:
-                    dt = next(gen)
-                except StopIteration as stop:
-                    report: MotionReport = stop.value
-                    break
-                finally:
-                    busy += time.perf_counter() - start
-                yield dt
-        finally:
-            gen.close()
-        report.sim_s = self.cell.time - t0
-        report.plan_s = max(0.0, busy - (self.sim_wall - sim_wall0))
-        return report
-
-    return run
 
 
 @dataclass(slots=True)
@@ -143,11 +100,15 @@ class CellRobot:
         self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, self.knowledge,
                                     seed=seed, sync=self._sync)
         self.speed = speed
-        self.fine_speed = min(speed, fine_speed)
+        self.fine_speed = fine_speed
         self.seed = seed
         self.slice_s = slice_s
-        self.sim_wall = 0.0
-        """Wall seconds spent simulating (driving, waiting, settling), for ``plan_s``."""
+        self.compute = ComputeClock(cell.layout.compute, self.scene, self.kr60)
+        """The cell computer's work: the arm waits for what it owes before it moves."""
+        self.phases: Counter[str] = Counter()
+        """Simulated seconds so far by phase (see :class:`MotionReport`)."""
+        self.while_carrying: Callable[[], object] | None = None
+        """Called between the slices of a free motion with a case held (a look ahead)."""
         self.queries = 0
         self.motion: _Motion | None = None
         """The motion under way between two slices (None at rest)."""
@@ -156,7 +117,7 @@ class CellRobot:
         """The case approached, as perceived then."""
         self._approached: tuple[str, GraspSolution] | None = None
         self._took: _Took | None = None
-        self._insert: np.ndarray | None = None
+        self._insert: tuple[np.ndarray, str] | None = None
         self._last_line: np.ndarray | None = None
         """The last straight move driven (joint polyline): the way back out of a collision."""
         self.escapes = 0
@@ -198,55 +159,80 @@ class CellRobot:
         held = h is not None and h.box.id == box_id
         return know.held_at(self.tcp_now()).corners() if held else know.corners(box_id)
 
-    def _free(self, paths: list[np.ndarray]) -> Trajectory:
-        return time_parameterise(paths, self.kr60.vmax, self.speed)
+    def _amax(self) -> np.ndarray:
+        """Joint accelerations now: lower with a case on the pad (its manifest weight, the
+        heaviest liftable before it is known)."""
+        liftable = self.cell.layout.robot.payload_kg - self.cell.tool_mass
+        held = self.knowledge.held
+        mass = 0.0 if held is None else (held.box.weight or liftable)
+        return accelerations(self.kr60, mass, liftable)
 
-    def _fine(self, line: np.ndarray) -> Trajectory:
-        return time_parameterise([line], self.kr60.vmax, self.fine_speed, stop_at_corners=False)
+    def _fine(self, line: np.ndarray, frame: str, touch: Touch) -> Trajectory:
+        """A straight move: full speed, but ``fine_speed`` m/s near where it touches."""
+        caps = contact_caps(self.kr60, line, frame, touch, self.fine_speed * self.speed)
+        return time_parameterise([line], self.kr60.vmax, self.speed, amax=self._amax(),
+                                 caps=[caps], sharp=False)
 
     # -- where time passes: every slice is yielded ---------------------------------------------
 
+    @property
+    def time(self) -> float:
+        return self.cell.time
+
+    def _think(self) -> Iterator[float]:
+        """The arm stands still for the computing it owes (see :mod:`depal.cell.compute`)."""
+        owed = self.compute.settle(self.cell.time)
+        self.phases["plan"] += owed.plan_s
+        self.phases["perceive"] += owed.perceive_s
+        yield from self._still(owed.total)
+
     def _drive(
-        self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None
+        self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None,
+        phase: str = "move",
     ) -> Iterator[float]:
+        yield from self._think()
         motion = _Motion(traj, 0.0, physics)
         self.motion = motion
         slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
                                        stop_at=stop_at)
-        while True:
-            start = time.perf_counter()
-            dt = next(slices, None)
-            self.sim_wall += time.perf_counter() - start
-            if dt is None:
-                break
+        carrying = not physics and self.knowledge.held is not None
+        for dt in slices:
             motion.t += dt
+            self.phases[phase] += dt
             yield dt
+            if carrying and self.while_carrying is not None:
+                self.while_carrying()
         if stop_at is None or motion.t >= traj.duration - 1e-9:
             self.motion = None  # arrived; otherwise still moving, for a brake
         report.trajectories.append(traj)
 
-    def _wait(self, seconds: float) -> Iterator[float]:
+    def _wait(self, seconds: float, phase: str) -> Iterator[float]:
         """Let ``seconds`` pass with the arm still (physics on: the vacuum, the reader)."""
+        yield from self._think()
+        before = self.cell.time
+        yield from self._still(seconds)
+        self.phases[phase] += self.cell.time - before
+
+    def _still(self, seconds: float) -> Iterator[float]:
         left = max(0, round(seconds / self.cell.time_step))
         per = max(1, round(self.slice_s / self.cell.time_step))
         while left > 0:
             n = min(left, per)
-            t0, start = self.cell.time, time.perf_counter()
+            t0 = self.cell.time
             for _ in range(n):
                 self.cell._step()
             left -= n
-            self.sim_wall += time.perf_counter() - start
             yield self.cell.time - t0
 
-    def _settle(self, max_s: float) -> Iterator[float]:
-        start = time.perf_counter()
+    def _settle(self, max_s: float, phase: str = "settle") -> Iterator[float]:
         dt = self.cell.settle(max_s=max_s)
-        self.sim_wall += time.perf_counter() - start
+        self.phases[phase] += dt
         yield dt
 
     def _move(
         self, report: MotionReport, q_goal: Sequence[float],
         ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
+        phase: str = "move",
     ) -> Iterator[float]:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics).
 
@@ -261,16 +247,18 @@ class CellRobot:
         if not plan.ok:
             report.fail(f"no motion: {plan.reason}")
             return
-        traj = self._free([plan.path]) if self.knowledge.held is None else believed_carry(
-            plan.path, self.knowledge, self.cell, self.kr60, self.speed)
+        path = blended(plan.path, self.scene, ignore, step=self.planner.settings.resolution)
+        traj = believed_carry(path, self.knowledge, self.cell, self.kr60, self.speed,
+                              self._amax())
         stop_at = None if stop_fraction is None else stop_fraction * traj.duration
         slip = true_slip(traj, self.cell, self.kr60) if self.cell.held is not None else None
         if slip is not None and (stop_at is None or slip[0] < stop_at):
-            yield from self._drive(report, traj, physics=False, stop_at=slip[0])
+            yield from self._drive(report, traj, physics=False, stop_at=slip[0],
+                                   phase=phase)
             yield from self._drop(report)
             report.reason = f"slipped: {slip[1]:.0f} N on a pad holding {slip[2]:.0f} N"
             return
-        yield from self._drive(report, traj, physics=False, stop_at=stop_at)
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase)
 
     def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
                 ) -> Iterator[float]:
@@ -288,7 +276,8 @@ class CellRobot:
         self.escapes += 1
         self._last_line = None
         if len(path) > 1:
-            yield from self._drive(report, self._fine(path), physics=True)
+            yield from self._drive(report, self._fine(path, "tcp_vertical", "all"), physics=True,
+                                   phase="escape")
         self._sync()
 
     # -- a safe stop ---------------------------------------------------------------------------
@@ -303,11 +292,13 @@ class CellRobot:
         self._pending = None  # an interrupted approach is not an approach
         if motion is None:
             return 0.0
-        return self.cell.brake(motion.traj, motion.t, physics=motion.physics)
+        dt = self.cell.brake(motion.traj, motion.t, physics=motion.physics)
+        self.phases["brake"] += dt
+        return dt
 
     # -- moving about --------------------------------------------------------------------------
 
-    @_skill
+    @timed
     def move_to_steps(self, q_goal: Sequence[float], ignore: frozenset[int] = frozenset()) -> Steps:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics)."""
         report = MotionReport(True)
@@ -326,7 +317,7 @@ class CellRobot:
 
     # -- kr60_approach -----------------------------------------------------------------------
 
-    @_skill
+    @timed
     def approach_steps(self, box_id: str, mode: GraspMode | str | None = None) -> Steps:
         """Move to the pre-grasp of ``box_id`` and straight onto its face (vertical first)."""
         report = MotionReport(True)
@@ -347,14 +338,15 @@ class CellRobot:
         if sol is None:
             return report.fail("no reachable collision-free grasp")
         ignore = self.scene.box_bodies([box_id])
-        yield from self._move(report, sol.q_pregrasp)
+        yield from self._move(report, sol.q_pregrasp, phase="approach")
         if not report.ok:
             return report
         line = self.kr60.cartesian_path(sol.q_pregrasp, sol.target.frame, sol.target.grasp)
         if line is None or not self.scene.path_free(line, ignore=ignore):
             return report.fail("approach line blocked")
         self._approached = (box_id, sol)
-        yield from self._drive(report, self._fine(line), physics=False)
+        yield from self._drive(report, self._fine(line, sol.target.frame, "end"), physics=False,
+                               phase="descend")
         self._last_line = line
         self._pending = (box_id, sol)
         return report
@@ -364,7 +356,7 @@ class CellRobot:
 
     # -- kr60_grasp --------------------------------------------------------------------------
 
-    @_skill
+    @timed
     def grasp_steps(self, lift: float | None = None) -> Steps:
         """Suction on, then lift the case clear of its neighbours (physics on), and settle.
 
@@ -385,7 +377,7 @@ class CellRobot:
         # what the pad holds is the case as perceived, at the TCP the encoders give
         assert self._target is not None and self._target.id == box_id
         self.knowledge.hold(self._target, self._tcp(sol.target.mode), sol.target.mode)
-        yield from self._wait(self.SUCTION_S)
+        yield from self._wait(self.SUCTION_S, "grasp")
         # the case starts on its support, maybe against neighbours (within the scene's
         # margin): sliding along them while lifting is not a collision
         self._sync()
@@ -420,7 +412,8 @@ class CellRobot:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:
-            yield from self._drive(report, self._fine(line), physics=True)
+            yield from self._drive(report, self._fine(line, frame, "start"), physics=True,
+                                   phase="lift")
         yield from self._settle(1.5)
         return report
 
@@ -445,7 +438,7 @@ class CellRobot:
 
     # -- after a failed grasp: let go and back away ---------------------------------------------
 
-    @_skill
+    @timed
     def back_off_steps(self) -> Steps:
         """Suction off (if on) and straight back to the pre-grasp: after a grasp that failed.
 
@@ -459,7 +452,7 @@ class CellRobot:
             self._let_go_here(onto_pallet=True)
             suction.release(self.cell)
             self.scene.clear_held()
-            yield from self._wait(self.SUCTION_S)
+            yield from self._wait(self.SUCTION_S, "vent")
         if approached is None:
             return report
         box_id, sol = approached
@@ -470,7 +463,8 @@ class CellRobot:
             # no straight way back (the case moved, the arm is against it): escape
             yield from self._escape(report)
             return report
-        yield from self._drive(report, self._fine(line), physics=False)
+        yield from self._drive(report, self._fine(line, sol.target.frame, "start"),
+                               physics=False, phase="retreat")
         self._last_line = None
         return report
 
@@ -479,7 +473,7 @@ class CellRobot:
 
     # -- kr60_to_reader ----------------------------------------------------------------------
 
-    @_skill
+    @timed
     def to_reader_steps(self, turn: int = 0) -> Steps:
         """Hold the case's side face number ``turn`` (0–3: its −x, −y, +x, +y, the label's
         place unknown) square in front of the reader's window, as the arm allows."""
@@ -498,9 +492,9 @@ class CellRobot:
             case = Pose(case_rot, centre + np.array([0.0, 0.0, lift]))
             tcp = case @ tcp_to_box.inverse()
             for q in self.placing.ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
-                yield from self._move(report, q)
+                yield from self._move(report, q, phase="reader")
                 if report.ok:
-                    yield from self._wait(self.READ_S)
+                    yield from self._wait(self.READ_S, "reader")
                     return report
                 report.ok, report.reason = True, None
         return report.fail(f"reader out of reach with face {turn % 4} toward it")
@@ -510,7 +504,7 @@ class CellRobot:
 
     # -- kr60_transfer -----------------------------------------------------------------------
 
-    @_skill
+    @timed
     def transfer_steps(self, compartment: str, drop_at: float | None = None) -> Steps:
         """Carry the held case into ``compartment``: a planned move, then straight in (physics on).
 
@@ -544,19 +538,21 @@ class CellRobot:
             fitted = True
             q_pre, line = option
             if drop_at is not None:
-                yield from self._move(report, q_pre, stop_fraction=drop_at)
+                yield from self._move(report, q_pre, stop_fraction=drop_at,
+                                      phase="transfer")
                 if report.ok:
                     yield from self._drop(report)
                     return report
             else:
-                yield from self._move(report, q_pre)
+                yield from self._move(report, q_pre, phase="transfer")
             if report.dropped:
                 return report  # it slipped on the way
             if not report.ok:
                 report.ok, report.reason = True, None
                 continue
-            yield from self._drive(report, self._fine(line), physics=True)
-            self._insert = line
+            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "end"),
+                                   physics=True, phase="insert")
+            self._insert = (line, TCP_FRAMES[held.mode])
             self._last_line = line
             return report
         if not fitted:
@@ -575,9 +571,8 @@ class CellRobot:
         self._approached = None
         motion, self.motion = self.motion, None
         if motion is not None:
-            start = time.perf_counter()
             dt = self.cell.brake(motion.traj, motion.t, physics=True)
-            self.sim_wall += time.perf_counter() - start
+            self.phases["brake"] += dt
             yield dt
         yield from self._settle(3.0)
         report.dropped = True
@@ -585,7 +580,7 @@ class CellRobot:
 
     # -- kr60_release ------------------------------------------------------------------------
 
-    @_skill
+    @timed
     def release_steps(self) -> Steps:
         """Suction off, let the case settle, and back out the way the case came in."""
         report = MotionReport(True)
@@ -596,11 +591,12 @@ class CellRobot:
         self.scene.clear_held()
         self._took = None
         self._approached = None
-        yield from self._wait(self.SUCTION_S)
+        yield from self._wait(self.SUCTION_S, "release")
         yield from self._settle(1.5)
         if self._insert is not None:
-            line, self._insert = self._insert, None
-            yield from self._drive(report, self._fine(line[::-1]), physics=False)
+            (line, frame), self._insert = self._insert, None
+            yield from self._drive(report, self._fine(line[::-1], frame, "start"),
+                                   physics=False, phase="retreat")
         return report
 
     def release(self) -> MotionReport:
@@ -608,7 +604,7 @@ class CellRobot:
 
     # -- after a store that failed with a case held: put it back -------------------------------
 
-    @_skill
+    @timed
     def put_back_steps(self) -> Steps:
         """Put the held case down where it was taken from, and back away.
 
@@ -624,25 +620,27 @@ class CellRobot:
         self._approached = None
         self._insert = None
         if took is not None and took.box == held.box and took.lines:
-            yield from self._move(report, took.lines[-1][-1])
+            yield from self._move(report, took.lines[-1][-1], phase="put_back")
             if report.ok:
                 for line in reversed(took.lines):
-                    yield from self._drive(report, self._fine(line[::-1]), physics=True)
+                    yield from self._drive(report, self._fine(line[::-1], took.frame, "end"),
+                                           physics=True, phase="put_back")
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
                 self.scene.clear_held()
-                yield from self._wait(self.SUCTION_S)
+                yield from self._wait(self.SUCTION_S, "release")
                 yield from self._settle(1.5)
                 self._sync()
                 back = self.kr60.cartesian_path(self.cell.arm(), took.frame, took.pregrasp)
                 ignore = self.scene.box_bodies([held.box])
                 if back is not None and self.scene.path_free(back, ignore=ignore):
-                    yield from self._drive(report, self._fine(back), physics=False)
+                    yield from self._drive(report, self._fine(back, took.frame, "start"),
+                                           physics=False, phase="retreat")
                 return report
         suction.release(self.cell)
         self.knowledge.let_go()
         self.scene.clear_held()
-        yield from self._wait(self.SUCTION_S)
+        yield from self._wait(self.SUCTION_S, "release")
         yield from self._settle(3.0)
         return report.fail("no way back: the case was let go where it was")
 

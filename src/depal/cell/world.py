@@ -22,8 +22,9 @@ from pybullet_utils.bullet_client import BulletClient
 from depal.cell.frames import Pose
 from depal.cell.kinematics import TCP_FRAMES
 from depal.cell.layout import CellLayout, Compartment, load_layout
-from depal.cell.planning import BodySpec, Trajectory
+from depal.cell.planning import BodySpec
 from depal.cell.scene import build_static, load_robot
+from depal.cell.timing import Trajectory
 from depal.selection.cases import LABEL_FACES, Box, GraspMode, LabelFace
 from depal.selection.pallet import Pallet
 
@@ -282,6 +283,13 @@ class Cell:
     def arm(self) -> np.ndarray:
         """The commanded configuration (the arm is kinematic: it is also the actual one)."""
         return np.array(self._q_cmd)
+
+    def arm_points(self) -> np.ndarray:
+        """The corners of every arm link's bounding box (the arm's own model at its joints)."""
+        body, c = self.robot.body, self.bc
+        boxes = [c.getAABB(body, link) for link in range(-1, c.getNumJoints(body))]
+        return np.array([(x, y, z) for lo, hi in boxes for x in (lo[0], hi[0])
+                         for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
 
     def link_pose(self, link: str) -> Pose:
         """The URDF frame of ``link`` (not its centre of mass)."""
