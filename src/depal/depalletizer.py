@@ -430,6 +430,9 @@ class Depalletizer:
     def _after_drop(self, world: World) -> None:
         box, self.backend.dropped = self.backend.dropped, None
         assert box is not None
+        # the faces it showed the camera face elsewhere now
+        self.vision.bare.pop(box, None)
+        self.vision.labels.pop(box, None)
         per = self.perceive(world)
         where = ", ".join(f"{v:.2f}" for v in self.cell.box_pose(box)[0])
         seen = {b.id: b for b in per.boxes}

@@ -64,6 +64,8 @@ class BoxRecord:
     grasp_failures: int = 0
     reader_turns: int = 0
     """Side faces shown to the reader without a read (the next one is shown next)."""
+    faces_shown: list[int] = field(default_factory=list)
+    """The side faces (0–3: the case's −x, −y, +x, +y) shown to the reader, in order."""
 
     @property
     def plan_s(self) -> float:
@@ -239,6 +241,7 @@ class KR60Backend:
         yield from self.skill(box, self.robot.home_steps())
         rec = self.record(box)
         rec.drops += 1
+        rec.faces_shown.clear()  # it lies another way now
         self.stale = True
         self.dropped = box
         self.check_collapses(box)
@@ -306,8 +309,9 @@ class KR60Backend:
             (box,) = ctx.args
             yield from self.catch_up(ctx)
             rec = self.record(box)
-            while rec.reader_turns < 4:
-                report = yield from self.skill(box, robot.to_reader_steps(rec.reader_turns))
+            while (face := robot.placing.reader_face(rec.faces_shown, robot.seed)) is not None:
+                rec.faces_shown.append(face)
+                report = yield from self.skill(box, robot.to_reader_steps(face))
                 if report.dropped:  # it slipped on the way
                     yield from self.after_drop(ctx, box)
                     return

@@ -109,8 +109,9 @@ def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
     assert order.index(("read_barcode", "b1)")) < order.index(("ask_target", "b1)"))
 
 
-def test_the_reader_is_shown_each_side_in_turn_until_it_reads_the_label():
-    # b1's label on its +y side, away from the camera: the cell does not know where it is
+def test_the_reader_is_shown_the_sides_the_camera_did_not_see_bare_until_it_reads():
+    # b1's label on its +y side, away from the camera; the camera saw its −x side whole
+    # without a label, so that side is not shown: the others in turn until the read
     events: list = []
     pallet = _labelled({"b1": "+y", "b2": "-x"})
     summary, inside, job = run_job(RunConfig(pallet=pallet, seed=0), events)
@@ -118,7 +119,9 @@ def test_the_reader_is_shown_each_side_in_turn_until_it_reads_the_label():
     assert summary.ok and all(inside.values())
     assert by_id["b1"].recognised_by == "reader"
     shown = [e for e in events if e.kind is EventKind.STARTED and e.primitive == "read_barcode"]
-    assert len(shown) == 4  # −x, −y, +x, then +y: read
+    faces = by_id["b1"].faces_shown  # 0–3: its −x, −y, +x, +y (as perceived)
+    assert len(shown) == len(faces) <= 3 and 0 not in faces
+    assert len(set(faces)) == len(faces)  # no side shown twice
 
 
 def test_a_label_no_scanner_can_read_sends_the_case_to_the_exception_location():
@@ -158,7 +161,7 @@ def test_a_request_through_the_database_makes_its_case_come_earlier(tmp_path):
 def test_a_killed_run_resumes_and_stores_every_case_once(tmp_path):
     db_path = tmp_path / "resume.sqlite"
     # killed in the middle of the second case's motions: one case stored
-    first, _, _ = run_job(RunConfig(seed=0, boxes=4, db=db_path, max_sim_s=25.0))
+    first, _, _ = run_job(RunConfig(seed=0, boxes=4, db=db_path, max_sim_s=14.0))
     assert first.stored == 1 and first.stopped
     with LogisticsDB(db_path) as db:
         assert db.run_info()["status"] == "stopped"
@@ -178,8 +181,8 @@ def test_a_killed_run_resumes_and_stores_every_case_once(tmp_path):
 
 
 def test_a_case_dropped_in_transit_is_perceived_and_taken_again():
-    # seed 1 with a 30 % chance per transfer: one case drops once, near the pallet
-    summary, inside, _ = run_job(RunConfig(seed=1, boxes=4, fault_drop=0.3))
+    # seed 2 with a 30 % chance per transfer: one case drops once, near the pallet
+    summary, inside, _ = run_job(RunConfig(seed=2, boxes=4, fault_drop=0.3))
     attempts = {r.id: r.attempts for r in summary.per_box}
     assert summary.ok and all(inside.values()), summary.failed
     assert sorted(attempts.values()) == [1, 1, 1, 2], attempts

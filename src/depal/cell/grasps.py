@@ -209,18 +209,26 @@ class KR60GraspCheck:
         """IK answers to try, preferred first.
 
         The pad's spin decides what the wrist hits: first the four quarter turns of the
-        target frame (box-aligned for vertical grasps, flange down first for horizontal
-        ones), then the 5-D answer found, then more 5-D answers from other random starts.
+        target frame (box-aligned for vertical grasps, the one nearest the arm first;
+        flange down first for horizontal ones), then the 5-D answer found, then more 5-D
+        answers from other random starts.
         """
         robot, frame = self.robot, target.frame
+        spins = []
         for k, spin in enumerate((0.0, math.pi / 2, -math.pi / 2, math.pi)):
             pose = Pose(target.grasp.rotation @ rot_z(spin), target.grasp.translation)
             q = robot.ik(pose, frame, q0=q_ref, axis_free=False, seed=seed + k, restarts=3)
             if q is not None:
-                yield q
+                spins.append(q)
+        if target.mode is GraspMode.VERTICAL:
+            # the spin the arm reaches soonest first: the wrist turns no more than it must
+            # (a side grasp keeps the flange down first: it is what places in a compartment)
+            spins.sort(key=lambda q: robot.travel_time(q_ref, q))
+        yield from spins
         yield first
         for k in range(1, self.attempts):
-            q = robot.ik(target.grasp, frame, seed=seed + 7919 * k, restarts=self.restarts)
+            q = robot.ik(target.grasp, frame, near=q_ref, seed=seed + 7919 * k,
+                         restarts=self.restarts)
             if q is not None:
                 yield q
 

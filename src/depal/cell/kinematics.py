@@ -34,6 +34,9 @@ TCP_FRAMES = {GraspMode.VERTICAL: "tcp_vertical", GraspMode.HORIZONTAL: "tcp_hor
 """The suction surface of each module; each frame's z axis is the pad's approach direction."""
 
 WRAPPED = (3, 5)
+UNWRAP_LIMIT = 1.5 * math.pi
+"""How far A4/A6 are turned to stay near the arm's configuration (the planner's bound:
+room for a straight move beyond it within the joints' ±350°)."""
 """A4 and A6 turn ±350°: IK answers are folded into (−π, π] so that motions never unwind."""
 
 STANDOFF = 0.15
@@ -99,6 +102,24 @@ class KR60:
             out[i] = math.remainder(out[i], 2 * math.pi)
         return out
 
+    def unwrap(self, q: np.ndarray, near: Sequence[float]) -> np.ndarray:
+        """A4 and A6 turned by whole turns to be nearest ``near`` (within ±1.5 π and the
+        limits): the same pose, reached without swinging the wrist round."""
+        out = np.array(q, dtype=float)
+        for i in WRAPPED:
+            lo, hi = max(self.lower[i], -UNWRAP_LIMIT), min(self.upper[i], UNWRAP_LIMIT)
+            turns = np.round((near[i] - out[i]) / (2 * math.pi))
+            for k in (turns, turns - 1, turns + 1, 0.0):
+                v = out[i] + 2 * math.pi * k
+                if lo <= v <= hi:
+                    out[i] = v
+                    break
+        return out
+
+    def travel_time(self, qa: Sequence[float], qb: Sequence[float]) -> float:
+        """Seconds the slowest joint needs from ``qa`` to ``qb`` at full speed (no ramps)."""
+        return float(np.max(np.abs(np.asarray(qb) - np.asarray(qa)) / self.vmax))
+
     def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
         """Uniform within the limits, A4/A6 within ±π (see :data:`WRAPPED`)."""
         lo, hi = self.lower.copy(), self.upper.copy()
@@ -114,6 +135,7 @@ class KR60:
         frame: str = "tcp_vertical",
         *,
         q0: Sequence[float] | None = None,
+        near: Sequence[float] | None = None,
         axis_free: bool = True,
         seed: int = 0,
         restarts: int = 10,
@@ -125,7 +147,8 @@ class KR60:
 
         With ``axis_free`` only the frame's z axis must match the target's (the 5-D task of a
         suction pad). The first attempt starts at ``q0`` (the current arm, so answers stay
-        near it), then up to ``restarts`` random configurations drawn from ``seed``.
+        near it), then up to ``restarts`` random configurations drawn from ``seed``. A4 and
+        A6 are then turned nearest ``near`` (default ``q0``; with neither, into (−π, π]).
         """
         fid = self.frame_id(frame)
         rng: np.random.Generator | None = None
@@ -139,7 +162,8 @@ class KR60:
                 q = self.random_configuration(rng)
             sol = self._dls(q, fid, target, axis_free, max_iter, tol_pos, tol_rot)
             if sol is not None:
-                return self.wrap(sol)
+                ref = near if near is not None else q0
+                return self.wrap(sol) if ref is None else self.unwrap(sol, ref)
         return None
 
     def _dls(

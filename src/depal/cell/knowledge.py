@@ -89,6 +89,10 @@ class HeldBelief:
     size: tuple[float, float, float]
     hidden: tuple[bool, bool, bool, bool] = (False, False, False, False)
     """Sides (−x, +x, −y, +y of the case) vision did not see whole."""
+    bare: tuple[tuple[float, float, float], ...] = ()
+    """Outward normals, in the case's own frame, of faces vision saw without a label."""
+    label: tuple[float, float, float] | None = None
+    """The outward normal, in the case's own frame, of the face vision saw its label on."""
 
 
 class Knowledge:
@@ -98,6 +102,10 @@ class Knowledge:
         self.pallet: dict[str, Box] = {}
         self.hidden: dict[str, tuple[bool, bool, bool, bool]] = {}
         """Per perceived case, the sides of its footprint the camera did not see whole."""
+        self.bare: dict[str, list[np.ndarray]] = {}
+        """Per case, the world normals of its faces vision saw whole without a label."""
+        self.labels: dict[str, np.ndarray] = {}
+        """Per case, the world normal of the face vision saw its label on (not decoded)."""
         self.placed: dict[str, Believed] = {}
         self.held: HeldBelief | None = None
         self.columns: list[Believed] = []
@@ -138,8 +146,15 @@ class Knowledge:
         """The pad of ``mode`` holds ``box`` (as perceived when approached), its TCP at ``tcp``."""
         self.pallet.pop(box.id, None)
         pose = Believed.of(box).pose
+        def local(n: np.ndarray) -> tuple[float, float, float]:
+            x, y, z = (float(v) for v in pose.rotation.T @ n)
+            return x, y, z
+
+        label = self.labels.get(box.id)
         self.held = HeldBelief(box, GraspMode(mode), tcp.inverse() @ pose, tuple(box.size),
-                               self.hidden.pop(box.id, (False, False, False, False)))
+                               self.hidden.pop(box.id, (False, False, False, False)),
+                               tuple(local(n) for n in self.bare.get(box.id, [])),
+                               None if label is None else local(label))
 
     def learn_barcode(self, barcode: str) -> None:
         """The reader read the held case's barcode: the manifest tells its size and weight."""

@@ -99,6 +99,9 @@ class ReaderSpec(_Spec):
     """Nearest and farthest a label may be from the window (m)."""
     facing: Vec2 | None = None
     """The direction (x, y) the window looks; None: toward the robot's base."""
+    dwell_s: float = Field(default=0.2, ge=0.0, le=10.0)
+    """Seconds a face is held still before the window (a fixed-mount scanner decodes in
+    tens of milliseconds; the rest lets the case stop swinging)."""
 
     @property
     def normal(self) -> np.ndarray:
@@ -139,6 +142,11 @@ class GripperSpec(_Spec):
     """Pad on cardboard: what holds a load along the face (a side grasp's weight)."""
     body: Vec2 = (0.18, 0.18)
     """The gripper's own footprint (m): no pad is larger."""
+    vacuum_s: float = Field(default=0.3, ge=0.0, le=10.0)
+    """Seconds from the valve opening to a vacuum that holds; it opens 1 cm before contact."""
+    vent_s: float = Field(default=0.1, ge=0.0, le=10.0)
+    """Seconds a blow-off pulse takes to let go (the rest of the venting goes on while the
+    arm retreats)."""
 
     @model_validator(mode="after")
     def _pad_fits(self) -> GripperSpec:

@@ -40,8 +40,9 @@ from depal.cell.box_fit import (
     rect_corners,
 )
 from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
-from depal.cell.frames import Pose
+from depal.cell.frames import Pose, rot_z
 from depal.cell.knowledge import Believed, Knowledge, products
+from depal.cell.world import LABEL_SIZE
 from depal.selection.cases import Box
 
 if TYPE_CHECKING:
@@ -194,6 +195,12 @@ class VisionSystem:
         """Cases whose label vision never reads (creased, glossy, printed on the back)."""
         self.read: dict[str, str | None] = {}
         """Case → the barcode vision read on it (once read, known in every later frame)."""
+        self.bare: dict[str, list[np.ndarray]] = {}
+        """Case → world normals of its faces seen whole around their centre, no label read
+        there (labels sit centred on a face): the reader need not be shown those."""
+        self.labels: dict[str, np.ndarray] = {}
+        """Case → world normal of the face where the image shows its label, which did not
+        decode (creased, glossy, a bad read): the face to show the reader first."""
         self.frames = 0
         self.fitted = 0
         """Frames interpreted and segment pixels fitted so far: the work compute.py prices."""
@@ -220,6 +227,8 @@ class VisionSystem:
         per = self.perceive(cell, exclude=sorted(skip))
         if knowledge.heights:
             per = replace(per, boxes=[knowledge.measured(b) for b in per.boxes])
+        knowledge.bare = {k: list(v) for k, v in self.bare.items()}
+        knowledge.labels = dict(self.labels)
         knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()})
         return per
 
@@ -262,6 +271,10 @@ class VisionSystem:
                 recognised = detected and seg.id in self.read
                 if recognised:
                     box = self._recognised(box, seg, self.read[seg.id])
+                elif detected and seen:  # a label in view that would not decode
+                    self.labels[seg.id] = cell.label(seg.id)[1]
+                elif detected:
+                    self._note_bare(box, seg)
             views[seg.id] = BoxView(seg.id, seg.pixels, silhouette, label_px,
                                     label_all, detected, recognised,
                                     "none" if seg.fit is None else
@@ -492,6 +505,40 @@ class VisionSystem:
         if not np.all(front):
             return 0
         return _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
+
+    def _note_bare(self, box: Box, seg: _Segment) -> None:
+        """Remember the faces of ``box`` whose central, label-sized patch the frame shows
+        (80 % of its pixels, from the depth points): no label is there."""
+        rot = rot_z(box.yaw)
+        half = np.array(box.size) / 2
+        centre = np.array(box.center)
+        known = self.bare.setdefault(box.id, [])
+        cam = np.asarray(self.camera.position)
+        for axis, sign in ((0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0), (2, 1.0)):
+            normal = sign * rot[:, axis]
+            if any(float(n @ normal) > 0.95 for n in known):
+                continue
+            face = centre + sign * half[axis] * rot[:, axis]
+            if float((cam - face) @ normal) <= 0:
+                continue  # faces away from the camera
+            up_axis = 2 if axis != 2 else 1
+            across_axis = next(a for a in range(3) if a not in (axis, up_axis))
+            hw = min(LABEL_SIZE[0] / 2, 0.8 * half[across_axis])
+            hh = min(LABEL_SIZE[1] / 2, 0.8 * half[up_axis])
+            across, up = rot[:, across_axis], rot[:, up_axis]
+            quad = np.array([face + a * hw * across + b * hh * up
+                             for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+            uv, front = self.camera.project(quad)
+            if not np.all(front):
+                continue
+            expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
+            if expected < self.min_label_pixels or len(seg.points) == 0:
+                continue
+            rel = seg.points - face
+            on = ((np.abs(rel @ normal) < 0.02) & (np.abs(rel @ across) <= hw)
+                  & (np.abs(rel @ up) <= hh))
+            if int(on.sum()) >= 0.8 * expected:
+                known.append(normal)
 
     def _label_pixels(self, cell: Cell, frame: RGBDFrame, seg: _Segment) -> tuple[int, int]:
         """(seen, unoccluded) pixels of the case's label: those the image shows of it (the

@@ -10,7 +10,8 @@ straight line in. It plans; :class:`~depal.cell.robot.CellRobot` drives.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+import math
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from depal.cell.grasps import KR60GraspCheck, grasp_poses
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.knowledge import Knowledge
 from depal.cell.layout import Compartment
-from depal.cell.placement import place_spots, upright_orientations
+from depal.cell.placement import facing_the_reader, place_spots, upright_orientations
 from depal.cell.planning import CollisionScene
 from depal.cell.world import Cell
 from depal.selection.cases import Box, GraspMode
@@ -130,13 +131,50 @@ class PlacePlanner:
         return f"no room for the case in {compartment}" if not fitted else (
             f"cannot place in {compartment}")
 
+    def reader_face(self, shown: Sequence[int], seed: int) -> int | None:
+        """The held case's side face (0–3: its −x, −y, +x, +y) to show the reader next, or
+        None when all were shown. The face vision saw the label on (not decoded) first;
+        faces it saw without a label last (it may have misjudged one); among the rest,
+        the one the arm reaches soonest, the wrist kept away from the ends of its range."""
+        held = self.knowledge.held
+        if held is None:
+            return None
+        bare = [np.asarray(n) for n in held.bare]
+        normals = {0: (-1.0, 0.0, 0.0), 1: (0.0, -1.0, 0.0), 2: (1.0, 0.0, 0.0),
+                   3: (0.0, 1.0, 0.0)}
+        left = [k for k in range(4) if k not in shown]
+        if held.label is not None:  # vision saw the label there, and could not decode it
+            there = [k for k in left if float(np.dot(held.label, normals[k])) > 0.95]
+            if there:
+                return there[0]
+        unseen = [k for k in left if not any(float(n @ normals[k]) > 0.95 for n in bare)]
+        todo = unseen or left
+        if len(todo) <= 1:
+            return todo[0] if todo else None
+        frame = TCP_FRAMES[held.mode]
+        q_now = self.cell.arm()
+        tcp_now = self.kr60.fk(q_now, frame)
+        believed = self.knowledge.held_at(tcp_now)
+
+        def cost(k: int) -> float:
+            case_rot, centre = facing_the_reader(believed.pose.rotation, believed.size, k,
+                                                 self.cell.layout.reader)
+            tcp = Pose(case_rot, centre) @ held.tcp_to_box.inverse()
+            q = next(self.ik_answers(tcp, frame, q_now, seed + k, tries=1), None)
+            if q is None:
+                return math.inf
+            return self.kr60.travel_time(q_now, q) + 0.1 * abs(float(q[5]))
+
+        return min(todo, key=cost)
+
     def ik_answers(
         self, pose: Pose, frame: str, q_now: np.ndarray, seed: int, tries: int = 6
     ) -> Iterator[np.ndarray]:
         """Distinct collision-free 6-D IK answers for ``pose``: from the arm now, then random."""
         seen: list[np.ndarray] = []
         for k in range(tries):
-            q = self.kr60.ik(pose, frame, q0=q_now if k == 0 else None, axis_free=False,
+            q = self.kr60.ik(pose, frame, q0=q_now if k == 0 else None, near=q_now,
+                             axis_free=False,
                              seed=seed + 7919 * k, restarts=8 if k == 0 else 4)
             if q is None:
                 if k == 0:

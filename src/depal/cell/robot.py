@@ -34,7 +34,13 @@ from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
 from depal.cell.planning import JointPlanner, PlannerSettings, planning_scene
 from depal.cell.timing import Trajectory, time_parameterise
-from depal.cell.trajectories import Touch, accelerations, blended, contact_caps
+from depal.cell.trajectories import (
+    Touch,
+    accelerations,
+    blended,
+    contact_caps,
+    straight_chain,
+)
 from depal.cell.world import Cell
 from depal.selection.cases import Box, GraspMode
 
@@ -74,8 +80,8 @@ class CellRobot:
     yielding each, so that an executive can share the time and stop it between slices.
     """
 
-    SUCTION_S = 0.3  # seconds for the vacuum to build up (or vent), whatever the speed
-    READ_S = 1.0  # seconds the reader needs once the case is in place
+    VACUUM_LEAD_M = 0.01
+    """The vacuum valve opens this far (m) before the pad touches."""
 
     def __init__(
         self,
@@ -107,6 +113,8 @@ class CellRobot:
         """The cell computer's work: the arm waits for what it owes before it moves."""
         self.phases: Counter[str] = Counter()
         """Simulated seconds so far by phase (see :class:`MotionReport`)."""
+        self._unsettled = False
+        """A case let go may still move: motions simulate physics until the world is still."""
         self.while_carrying: Callable[[], object] | None = None
         """Called between the slices of a free motion with a case held (a look ahead)."""
         self.queries = 0
@@ -188,19 +196,24 @@ class CellRobot:
 
     def _drive(
         self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None,
-        phase: str = "move",
+        phase: str = "move", look: bool = False,
     ) -> Iterator[float]:
         yield from self._think()
+        # a case just let go may still move: simulate the world until it is still (nothing
+        # is held then: the arm moves on while the case settles in its compartment)
+        physics = physics or self._unsettled
         motion = _Motion(traj, 0.0, physics)
         self.motion = motion
         slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
                                        stop_at=stop_at)
-        carrying = not physics and self.knowledge.held is not None
         for dt in slices:
             motion.t += dt
             self.phases[phase] += dt
             yield dt
-            if carrying and self.while_carrying is not None:
+            if self._unsettled and self.cell.at_rest():
+                self._unsettled = False
+            if (look and not self._unsettled and self.knowledge.held is not None
+                    and self.while_carrying is not None):
                 self.while_carrying()
         if stop_at is None or motion.t >= traj.duration - 1e-9:
             self.motion = None  # arrived; otherwise still moving, for a brake
@@ -254,11 +267,12 @@ class CellRobot:
         slip = true_slip(traj, self.cell, self.kr60) if self.cell.held is not None else None
         if slip is not None and (stop_at is None or slip[0] < stop_at):
             yield from self._drive(report, traj, physics=False, stop_at=slip[0],
-                                   phase=phase)
+                                   phase=phase, look=True)
             yield from self._drop(report)
             report.reason = f"slipped: {slip[1]:.0f} N on a pad holding {slip[2]:.0f} N"
             return
-        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase)
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase,
+                               look=True)
 
     def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
                 ) -> Iterator[float]:
@@ -377,7 +391,8 @@ class CellRobot:
         # what the pad holds is the case as perceived, at the TCP the encoders give
         assert self._target is not None and self._target.id == box_id
         self.knowledge.hold(self._target, self._tcp(sol.target.mode), sol.target.mode)
-        yield from self._wait(self.SUCTION_S, "grasp")
+        lead = self.VACUUM_LEAD_M / (self.fine_speed * self.speed)
+        yield from self._wait(max(0.0, self.cell.layout.gripper.vacuum_s - lead), "grasp")
         # the case starts on its support, maybe against neighbours (within the scene's
         # margin): sliding along them while lifting is not a collision
         self._sync()
@@ -407,7 +422,7 @@ class CellRobot:
             options = [[tcp.translated(up), tcp.translated(up - sol.target.approach * d)]
                        + ([tcp.translated(up - sol.target.approach * d + (0, 0, r))] if r else [])
                        for d in pulls for r in rises]
-        lines = self._lines(q, frame, options, ignore)
+        lines = straight_chain(self.kr60, self.scene, q, frame, options, ignore)
         if lines is None:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
@@ -419,22 +434,6 @@ class CellRobot:
 
     def grasp(self, lift: float | None = None) -> MotionReport:
         return complete(self.grasp_steps(lift))
-
-    def _lines(
-        self, q: np.ndarray, frame: str, options: list[list[Pose]], ignore: frozenset[int]
-    ) -> list[np.ndarray] | None:
-        """The first option (a chain of straight moves) the arm can follow without collision."""
-        for goals in options:
-            lines, qa = [], q
-            for goal in goals:
-                line = self.kr60.cartesian_path(qa, frame, goal)
-                if line is None or not self.scene.path_free(line, ignore=ignore):
-                    break
-                lines.append(line)
-                qa = line[-1]
-            else:
-                return lines
-        return None
 
     # -- after a failed grasp: let go and back away ---------------------------------------------
 
@@ -452,7 +451,7 @@ class CellRobot:
             self._let_go_here(onto_pallet=True)
             suction.release(self.cell)
             self.scene.clear_held()
-            yield from self._wait(self.SUCTION_S, "vent")
+            yield from self._wait(self.cell.layout.gripper.vent_s, "vent")
         if approached is None:
             return report
         box_id, sol = approached
@@ -494,7 +493,7 @@ class CellRobot:
             for q in self.placing.ik_answers(tcp, frame, q_now, self.seed + 17 * k, tries=3):
                 yield from self._move(report, q, phase="reader")
                 if report.ok:
-                    yield from self._wait(self.READ_S, "reader")
+                    yield from self._wait(self.cell.layout.reader.dwell_s, "reader")
                     return report
                 report.ok, report.reason = True, None
         return report.fail(f"reader out of reach with face {turn % 4} toward it")
@@ -582,17 +581,19 @@ class CellRobot:
 
     @timed
     def release_steps(self) -> Steps:
-        """Suction off, let the case settle, and back out the way the case came in."""
+        """Suction off and back out the way the case came in; a case pushed in from the
+        front settles first (the pad stands in front of it until then)."""
         report = MotionReport(True)
-        if self.cell.held is None:
+        if (held := self.cell.held) is None:
             return report.fail("nothing held")
         self._let_go_here(onto_pallet=False)
         suction.release(self.cell)
         self.scene.clear_held()
-        self._took = None
-        self._approached = None
-        yield from self._wait(self.SUCTION_S, "release")
-        yield from self._settle(1.5)
+        self._took = self._approached = None
+        yield from self._wait(self.cell.layout.gripper.vent_s, "release")
+        if held.mode is GraspMode.HORIZONTAL:
+            yield from self._settle(1.5)
+        self._unsettled = True  # the case settles while the arm backs out
         if self._insert is not None:
             (line, frame), self._insert = self._insert, None
             yield from self._drive(report, self._fine(line[::-1], frame, "start"),
@@ -628,7 +629,7 @@ class CellRobot:
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
                 self.scene.clear_held()
-                yield from self._wait(self.SUCTION_S, "release")
+                yield from self._wait(self.cell.layout.gripper.vent_s, "release")
                 yield from self._settle(1.5)
                 self._sync()
                 back = self.kr60.cartesian_path(self.cell.arm(), took.frame, took.pregrasp)
@@ -640,7 +641,7 @@ class CellRobot:
         suction.release(self.cell)
         self.knowledge.let_go()
         self.scene.clear_held()
-        yield from self._wait(self.SUCTION_S, "release")
+        yield from self._wait(self.cell.layout.gripper.vent_s, "release")
         yield from self._settle(3.0)
         return report.fail("no way back: the case was let go where it was")
 

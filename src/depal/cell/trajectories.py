@@ -9,6 +9,7 @@ the load.
 - :func:`contact_caps`: the largest path speed at each point of a straight move so that
   the TCP moves at most ``speed`` m/s within ``zone`` m of where it touches a case (the
   pad onto a face, a case onto its spot), and as fast as the joints allow elsewhere.
+- :func:`straight_chain`: a chain of straight moves (a lift: up, then out) that is free.
 - :func:`accelerations`: the KR60's joint accelerations with a case of ``mass`` kg on the
   pad: full speed in ``ramp_s`` seconds with the gripper alone, half the acceleration at
   the heaviest case it may lift (a KUKA's load data lowers its accelerations the same way).
@@ -16,16 +17,18 @@ the load.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
 
+from depal.cell.frames import Pose
 from depal.cell.kinematics import KR60
 from depal.cell.planning import CollisionScene
 from depal.cell.timing import blend_corners
 
 __all__ = ["BLEND_RADIUS", "CONTACT_SPEED", "CONTACT_ZONE", "accelerations", "blended",
-           "contact_caps"]
+           "contact_caps", "straight_chain"]
 
 BLEND_RADIUS = 0.3
 """How far (rad, joint space) before and after a corner its blend starts and ends."""
@@ -79,6 +82,25 @@ def contact_caps(kr60: KR60, line: np.ndarray, frame: str, touch: Touch,
     with np.errstate(divide="ignore"):
         caps = np.where(near & (at_point > 1e-12), speed / np.maximum(at_point, 1e-12), np.inf)
     return caps
+
+
+def straight_chain(kr60: KR60, scene: CollisionScene, q: np.ndarray, frame: str,
+                   options: Sequence[Sequence[Pose]], ignore: frozenset[int] = frozenset()
+                   ) -> list[np.ndarray] | None:
+    """The first of ``options`` (each a chain of TCP goals, reached by straight moves of
+    ``frame`` one after another from ``q``) the arm can follow without collision: its
+    joint polylines; None when none can be followed."""
+    for goals in options:
+        lines, qa = [], q
+        for goal in goals:
+            line = kr60.cartesian_path(qa, frame, goal)
+            if line is None or not scene.path_free(line, ignore=ignore):
+                break
+            lines.append(line)
+            qa = line[-1]
+        else:
+            return lines
+    return None
 
 
 def accelerations(kr60: KR60, mass: float, liftable: float,

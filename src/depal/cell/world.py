@@ -226,7 +226,6 @@ class Cell:
         self, max_s: float = 3.0, min_s: float = 0.2, lin: float = 0.005, ang: float = 0.05
     ) -> float:
         """Step until every case is slower than ``lin`` m/s and ``ang`` rad/s; returns seconds."""
-        c = self.bc
         t0 = self.time
         every = max(1, round(0.05 / self.time_step))
         while self.time - t0 < max_s:
@@ -234,15 +233,21 @@ class Cell:
                 self._step()
             if self.time - t0 < min_s:
                 continue
-            still = True
-            for body in self.boxes.values():
-                v, w = c.getBaseVelocity(body)
-                if np.linalg.norm(v) > lin or np.linalg.norm(w) > ang:
-                    still = False
-                    break
-            if still:
+            if self.at_rest(lin, ang):
                 break
         return self.time - t0
+
+    def at_rest(self, lin: float = 0.005, ang: float = 0.05) -> bool:
+        """Whether every case but the held one is slower than ``lin`` m/s and ``ang`` rad/s."""
+        c = self.bc
+        held = self.boxes.get(self.held.box) if self.held is not None else None
+        for body in self.boxes.values():
+            if body == held:
+                continue
+            v, w = c.getBaseVelocity(body)
+            if np.linalg.norm(v) > lin or np.linalg.norm(w) > ang:
+                return False
+        return True
 
     def snapshot(self) -> None:
         """Remember every case's pose: the reference for :meth:`moved_boxes`."""
