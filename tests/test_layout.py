@@ -143,6 +143,8 @@ LONG_BUT_ONE_CONCEPT = {
     "htnexec.parser": "the LALR driver, its error table and the semantic checks of one parse",
     "htnexec.executive": "one class: the tick (evaluate, dispatch, resources, pre-empt, retry)",
     "htnexec.view": "one class: the live widget; what it reads and draws is in its neighbours",
+    "depal.cell.robot": "one class: the arm's skills, generators sharing one motion state "
+                        "(what a safe stop brakes along); timing and planning live elsewhere",
 }
 
 

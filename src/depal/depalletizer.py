@@ -124,7 +124,7 @@ class Depalletizer:
         self._idle = 0
         self._world: World | None = None
         backend.on_no_place = self._no_place
-        self.robot.while_carrying = self._look_ahead
+        self.robot.on_clear_view = self._look_ahead
         backend.location_blocked = (
             lambda location: self.cell.layout.unit_of(location).id in self.exchanging)
 
@@ -144,9 +144,9 @@ class Depalletizer:
         """One camera frame; ``detected``, ``known`` and ``barcode`` of each case into the world."""
         self._world = world
         for box, rec in self.backend.records.items():
-            if rec.barcode and rec.recognised_by == "reader":
+            if rec.barcode and rec.recognised_by == "reader" and rec.barcode in self.vision.sizes:
                 # the tracker keeps a case's identity: one the reader read and the arm put
-                # back is that case, wherever its label faces now
+                # back is that case, wherever its label faces now (and its size is known)
                 self.vision.read.setdefault(box, rec.barcode)
         held = [self.cell.held.box] if self.cell.held is not None else []
         skip = self.exclude | set(self.backend.stored) | set(held)
@@ -167,9 +167,9 @@ class Depalletizer:
         return per
 
     def _look_ahead(self) -> None:
-        """While the arm carries a case away: perceive the pallet it left as soon as the
-        camera sees it clear of the arm. The frame is interpreted while the arm moves on;
-        the next case is chosen from it without waiting for another."""
+        """A case let go in its compartment: perceive the pallet now, the arm far from it.
+        The frame is interpreted while the arm backs out; the next case is chosen from it
+        without waiting for another."""
         if not self.backend.stale or self._world is None or self.backend.dropped is not None:
             return
         if self.vision.pallet is None:

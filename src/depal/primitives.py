@@ -301,6 +301,10 @@ class KR60Backend:
             self.stale = True
             self.check_collapses(box)
             ctx.world.set(box, "taken", True)
+            held = robot.knowledge.held
+            heavy = self.over_payload(held.box.weight if held is not None else None)
+            if heavy:  # weighed by the wrist's sensor once lifted: it goes back
+                self.give_up(ctx, box, heavy)
 
         @primitive(resources=("arm",), on_cancel=stop)
         def kr60_to_reader(ctx: Context) -> Iterator[float]:
@@ -396,6 +400,7 @@ class KR60Backend:
             (box,) = ctx.args
             yield from self.catch_up(ctx)
             target = str(ctx.world.get(box, "target"))
+            self.stale = True  # the release's frame (robot.on_clear_view), if any, clears it
             report = yield from self.skill(box, robot.release_steps())
             if not report.ok:
                 raise MotionError(report.reason)

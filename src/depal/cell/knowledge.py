@@ -156,6 +156,13 @@ class Knowledge:
                                tuple(local(n) for n in self.bare.get(box.id, [])),
                                None if label is None else local(label))
 
+    def learn_weight(self, kg: float) -> None:
+        """The wrist's force sensor weighed the held case (its barcode's weight, when
+        known, is the manifest's: that stays)."""
+        h = self.held
+        if h is not None and h.box.weight is None:
+            h.box = h.box.model_copy(update={"weight": round(kg, 2)})
+
     def learn_barcode(self, barcode: str) -> None:
         """The reader read the held case's barcode: the manifest tells its size and weight."""
         h = self.held

@@ -39,6 +39,7 @@ from depal.cell.trajectories import (
     accelerations,
     blended,
     contact_caps,
+    into_line,
     straight_chain,
 )
 from depal.cell.world import Cell
@@ -115,8 +116,9 @@ class CellRobot:
         """Simulated seconds so far by phase (see :class:`MotionReport`)."""
         self._unsettled = False
         """A case let go may still move: motions simulate physics until the world is still."""
-        self.while_carrying: Callable[[], object] | None = None
-        """Called between the slices of a free motion with a case held (a look ahead)."""
+        self.on_clear_view: Callable[[], object] | None = None
+        """Called when a case has been let go in its compartment, the arm about to back
+        out (far from the pallet: the camera sees it clear)."""
         self.queries = 0
         self.motion: _Motion | None = None
         """The motion under way between two slices (None at rest)."""
@@ -196,7 +198,7 @@ class CellRobot:
 
     def _drive(
         self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None,
-        phase: str = "move", look: bool = False,
+        phase: str = "move", split: tuple[float, str] | None = None,
     ) -> Iterator[float]:
         yield from self._think()
         # a case just let go may still move: simulate the world until it is still (nothing
@@ -206,15 +208,15 @@ class CellRobot:
         self.motion = motion
         slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
                                        stop_at=stop_at)
+        at, later = split if split is not None else (math.inf, phase)
         for dt in slices:
+            before = min(dt, max(0.0, at - motion.t))  # the time before ``at`` is ``phase``'s
             motion.t += dt
-            self.phases[phase] += dt
+            self.phases[phase] += before
+            self.phases[later] += dt - before
             yield dt
             if self._unsettled and self.cell.at_rest():
                 self._unsettled = False
-            if (look and not self._unsettled and self.knowledge.held is not None
-                    and self.while_carrying is not None):
-                self.while_carrying()
         if stop_at is None or motion.t >= traj.duration - 1e-9:
             self.motion = None  # arrived; otherwise still moving, for a brake
         report.trajectories.append(traj)
@@ -245,12 +247,14 @@ class CellRobot:
     def _move(
         self, report: MotionReport, q_goal: Sequence[float],
         ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
-        phase: str = "move",
+        phase: str = "move", then: tuple[np.ndarray, str, str] | None = None,
     ) -> Iterator[float]:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics).
 
-        An arm that starts in collision (a back-off that could not be made, a case that
-        moved against it) first escapes (:meth:`_escape`)."""
+        ``then`` (a straight move from ``q_goal``, its frame and its phase; nothing held)
+        goes on into it without stopping (:func:`~depal.cell.trajectories.joined`). An
+        arm that starts in collision (a back-off that could not be made, a case that moved
+        against it) first escapes (:meth:`_escape`)."""
         self._sync()
         if self.scene.in_collision(self.cell.arm(), ignore):
             yield from self._escape(report, ignore)
@@ -260,19 +264,26 @@ class CellRobot:
         if not plan.ok:
             report.fail(f"no motion: {plan.reason}")
             return
-        path = blended(plan.path, self.scene, ignore, step=self.planner.settings.resolution)
+        step = self.planner.settings.resolution
+        if then is not None:
+            line, frame, phase2 = then
+            traj, split = into_line(self.kr60, self.scene, plan.path, line, frame, ignore,
+                                    self.speed, self.fine_speed * self.speed, self._amax(), step)
+            yield from self._drive(report, traj, physics=False, phase=phase,
+                                   split=(split, phase2))
+            return
+        path = blended(plan.path, self.scene, ignore, step=step)
         traj = believed_carry(path, self.knowledge, self.cell, self.kr60, self.speed,
                               self._amax())
         stop_at = None if stop_fraction is None else stop_fraction * traj.duration
         slip = true_slip(traj, self.cell, self.kr60) if self.cell.held is not None else None
         if slip is not None and (stop_at is None or slip[0] < stop_at):
             yield from self._drive(report, traj, physics=False, stop_at=slip[0],
-                                   phase=phase, look=True)
+                                   phase=phase)
             yield from self._drop(report)
             report.reason = f"slipped: {slip[1]:.0f} N on a pad holding {slip[2]:.0f} N"
             return
-        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase,
-                               look=True)
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase)
 
     def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
                 ) -> Iterator[float]:
@@ -352,15 +363,15 @@ class CellRobot:
         if sol is None:
             return report.fail("no reachable collision-free grasp")
         ignore = self.scene.box_bodies([box_id])
-        yield from self._move(report, sol.q_pregrasp, phase="approach")
-        if not report.ok:
-            return report
         line = self.kr60.cartesian_path(sol.q_pregrasp, sol.target.frame, sol.target.grasp)
         if line is None or not self.scene.path_free(line, ignore=ignore):
             return report.fail("approach line blocked")
+        # to the pre-grasp and on, straight onto the face, without stopping between
+        yield from self._move(report, sol.q_pregrasp, phase="approach",
+                              then=(line, sol.target.frame, "descend"))
+        if not report.ok:
+            return report
         self._approached = (box_id, sol)
-        yield from self._drive(report, self._fine(line, sol.target.frame, "end"), physics=False,
-                               phase="descend")
         self._last_line = line
         self._pending = (box_id, sol)
         return report
@@ -427,9 +438,11 @@ class CellRobot:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:
-            yield from self._drive(report, self._fine(line, frame, "start"), physics=True,
+            yield from self._drive(report, self._fine(line, frame, "all"), physics=True,
                                    phase="lift")
         yield from self._settle(1.5)
+        if (kg := self.cell.weigh_held()) is not None:  # lifted and still: weigh it
+            self.knowledge.learn_weight(kg)
         return report
 
     def grasp(self, lift: float | None = None) -> MotionReport:
@@ -593,6 +606,8 @@ class CellRobot:
         yield from self._wait(self.cell.layout.gripper.vent_s, "release")
         if held.mode is GraspMode.HORIZONTAL:
             yield from self._settle(1.5)
+        if self.on_clear_view is not None:
+            self.on_clear_view()  # a frame of the pallet, interpreted while the arm backs out
         self._unsettled = True  # the case settles while the arm backs out
         if self._insert is not None:
             (line, frame), self._insert = self._insert, None

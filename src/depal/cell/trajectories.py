@@ -6,6 +6,8 @@ the load.
   blend_corners`), each blend checked in the planning scene at the planner's resolution;
   a blend that is not free is made tighter, and at last the corner stays sharp (taken at
   rest). The timed motion follows the returned polyline exactly.
+- :func:`joined`: a free path and the straight move after it as one motion, blended where
+  they meet (the arm does not stop at the pre-grasp).
 - :func:`contact_caps`: the largest path speed at each point of a straight move so that
   the TCP moves at most ``speed`` m/s within ``zone`` m of where it touches a case (the
   pad onto a face, a case onto its spot), and as fast as the joints allow elsewhere.
@@ -17,6 +19,7 @@ the load.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -25,10 +28,10 @@ import numpy as np
 from depal.cell.frames import Pose
 from depal.cell.kinematics import KR60
 from depal.cell.planning import CollisionScene
-from depal.cell.timing import blend_corners
+from depal.cell.timing import Trajectory, blend_corners, time_parameterise
 
 __all__ = ["BLEND_RADIUS", "CONTACT_SPEED", "CONTACT_ZONE", "accelerations", "blended",
-           "contact_caps", "straight_chain"]
+           "contact_caps", "into_line", "joined", "straight_chain"]
 
 BLEND_RADIUS = 0.3
 """How far (rad, joint space) before and after a corner its blend starts and ends."""
@@ -56,6 +59,48 @@ def blended(path: np.ndarray, scene: CollisionScene, ignore: frozenset[int] = fr
             return pts
         for k in bad:  # tighter, then sharp
             radii[k] = radii[k] / 4 if radii[k] > radius / 10 else 0.0
+
+
+def joined(path: np.ndarray, line: np.ndarray, scene: CollisionScene,
+           ignore: frozenset[int] = frozenset(), *, lead: int = 8,
+           radius: float = BLEND_RADIUS, step: float = 0.01) -> tuple[np.ndarray, int]:
+    """A free path and the straight move that follows it (``line``, from the path's end)
+    as one polyline: the arm does not stop where they meet. The free path is
+    :func:`blended`; its end is blended into the line's point ``lead`` (a straight move's
+    points are 1 cm of TCP travel apart: the last ``len(line) - lead`` cm stay exactly on
+    the line) where that blend is free, else the arm stops there. Returns the polyline and
+    the index of its first point on the line."""
+    free = blended(path, scene, ignore, radius=radius, step=step)
+    p = free[-1]
+    if len(line) > lead + 1 and len(free) >= 2:
+        l_in = float(np.linalg.norm(p - free[-2]))
+        b = line[lead]
+        r = min(radius, 0.45 * l_in, float(np.linalg.norm(b - p)))
+        if r > 1e-6:
+            a = p - r * (p - free[-2]) / l_in
+            turn = float(np.linalg.norm((b - p) / np.linalg.norm(b - p) - (p - a) / r))
+            m = max(4, math.ceil(2 * r / step), math.ceil(turn / 0.05))
+            tau = np.linspace(0.0, 1.0, m + 1)[:, None]
+            curve = (1 - tau) ** 2 * a + 2 * (1 - tau) * tau * p + tau**2 * b
+            if scene.path_free(curve, step=step, ignore=ignore):
+                out = np.vstack([free[:-1], curve, line[lead + 1:]])
+                return out, len(free) - 1 + m
+    return np.vstack([free, line[1:]]), len(free) - 1
+
+
+def into_line(kr60: KR60, scene: CollisionScene, path: np.ndarray, line: np.ndarray,
+              frame: str, ignore: frozenset[int], speed: float, contact_speed: float,
+              amax: np.ndarray, step: float = 0.01) -> tuple[Trajectory, float]:
+    """The timed motion along ``path`` and on into ``line`` (:func:`joined`), the TCP at
+    most ``contact_speed`` near the line's end; and when it reaches the line's straight
+    part (for the report's phases)."""
+    out, k = joined(path, line, scene, ignore, step=step)
+    caps = np.full(len(out), np.inf)
+    caps[k:] = contact_caps(kr60, out[k:], frame, "end", contact_speed)
+    traj = time_parameterise([out], kr60.vmax, speed, amax=amax, caps=[caps])
+    piece = traj.pieces[0]
+    at = int(np.argmin(np.linalg.norm(piece.points - out[k], axis=1)))
+    return traj, float(piece.times[at])
 
 
 def contact_caps(kr60: KR60, line: np.ndarray, frame: str, touch: Touch,

@@ -486,6 +486,14 @@ class Cell:
         (a laser under the window's side looking up; ±2 mm noise)."""
         return float(self.corners(box_id)[:, 2].min() + self.rng.normal(0.0, 0.002))
 
+    def weigh_held(self) -> float | None:
+        """The wrist's force sensor: the mass (kg) hanging on the pad, the case lifted and
+        at rest (±1 % noise); None when the pad holds nothing."""
+        if self.held is None:
+            return None
+        mass = self.bc.getDynamicsInfo(self.boxes[self.held.box], -1)[0]
+        return float(mass * (1.0 + self.rng.normal(0.0, 0.01)))
+
     def reader_reads(self, box_id: str) -> bool:
         """Whether the reader reads the case's label: readable, facing the window (within
         30°), within the reader's range of it and inside the window's extent."""
