@@ -594,18 +594,19 @@ class CellRobot:
 
     @timed
     def release_steps(self) -> Steps:
-        """Suction off and back out the way the case came in; a case pushed in from the
-        front settles first (the pad stands in front of it until then)."""
+        """Suction off, let the case settle (the pad still over it or in front of it), and
+        back out the way the case came in."""
         report = MotionReport(True)
-        if (held := self.cell.held) is None:
+        if self.cell.held is None:
             return report.fail("nothing held")
         self._let_go_here(onto_pallet=False)
         suction.release(self.cell)
         self.scene.clear_held()
         self._took = self._approached = None
         yield from self._wait(self.cell.layout.gripper.vent_s, "release")
-        if held.mode is GraspMode.HORIZONTAL:
-            yield from self._settle(1.5)
+        # the case settles with the pad still over it (a case let go onto an uneven
+        # support tips over when the pad leaves at once: measured, 1 of 40 cases)
+        yield from self._settle(1.5)
         if self.on_clear_view is not None:
             self.on_clear_view()  # a frame of the pallet, interpreted while the arm backs out
         self._unsettled = True  # the case settles while the arm backs out
