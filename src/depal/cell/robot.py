@@ -562,7 +562,7 @@ class CellRobot:
             if not report.ok:
                 report.ok, report.reason = True, None
                 continue
-            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "end"),
+            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "all"),
                                    physics=True, phase="insert")
             self._insert = (line, TCP_FRAMES[held.mode])
             self._last_line = line
@@ -640,7 +640,7 @@ class CellRobot:
             yield from self._move(report, took.lines[-1][-1], phase="put_back")
             if report.ok:
                 for line in reversed(took.lines):
-                    yield from self._drive(report, self._fine(line[::-1], took.frame, "end"),
+                    yield from self._drive(report, self._fine(line[::-1], took.frame, "all"),
                                            physics=True, phase="put_back")
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
