@@ -72,9 +72,10 @@ class CellRobot:
 
     Each skill plans in its own :class:`CollisionScene` (synced with :attr:`knowledge`
     before each plan), drives the result in the cell, and reports simulated and planning
-    time. Free motions run at ``speed`` × the joint limits; straight moves near cases at
-    most ``fine_speed``. Seeds: every IK restart and OMPL query draws from ``seed`` and a
-    query counter, so the same calls give the same motions.
+    time. Every motion is timed within ``speed`` × the joint limits
+    (:mod:`depal.cell.timing`); near contact the TCP moves at most ``fine_speed`` × ``speed``
+    m/s. Seeds: every IK restart and OMPL query draws from ``seed`` and a query counter,
+    so the same calls give the same motions.
 
     Every skill comes twice: ``approach(...)`` does it at once and returns the report;
     ``approach_steps(...)`` drives in slices of at most ``slice_s`` simulated seconds,
