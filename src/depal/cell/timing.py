@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Trajectory", "blend_corners", "time_parameterise"]
+__all__ = ["Trajectory", "blend_corners", "parabolic_blend", "time_parameterise"]
 
 _EPS = 1e-12
 _CORNER = 0.1
@@ -241,6 +241,18 @@ def time_parameterise(
     return Trajectory(tuple(pieces), speed)
 
 
+def parabolic_blend(a: np.ndarray, p: np.ndarray, b: np.ndarray, step: float = 0.01
+                    ) -> np.ndarray:
+    """The quadratic Bézier from ``a`` to ``b`` about the corner ``p`` (tangent to ``a``–``p``
+    and ``p``–``b`` at its ends), sampled about every ``step`` rad and finely enough that no
+    sample turns as sharply as a corner (:func:`time_parameterise` takes it moving)."""
+    r = float(np.linalg.norm(p - a))
+    turn = float(np.linalg.norm((b - p) / np.linalg.norm(b - p) - (p - a) / r))
+    m = max(4, math.ceil(2 * r / step), math.ceil(turn / (_CORNER / 2)))
+    tau = np.linspace(0.0, 1.0, m + 1)[:, None]
+    return (1 - tau) ** 2 * a + 2 * (1 - tau) * tau * p + tau**2 * b
+
+
 def blend_corners(path: np.ndarray, radii: Sequence[float], *, step: float = 0.01
                   ) -> tuple[np.ndarray, list[np.ndarray | None]]:
     """``path`` with each inner corner ``k`` replaced by a parabolic blend that leaves the
@@ -261,12 +273,8 @@ def blend_corners(path: np.ndarray, radii: Sequence[float], *, step: float = 0.0
             out.append(p[None])
             curves.append(None)
             continue
-        a = p - r * (p - p_in) / l_in
-        b = p + r * (p_out - p) / l_out
-        turn = float(np.linalg.norm((p_out - p) / l_out - (p - p_in) / l_in))
-        m = max(4, math.ceil(2 * r / step), math.ceil(turn / (_CORNER / 2)))
-        tau = np.linspace(0.0, 1.0, m + 1)[:, None]
-        curve = (1 - tau) ** 2 * a + 2 * (1 - tau) * tau * p + tau**2 * b
+        curve = parabolic_blend(p - r * (p - p_in) / l_in, p, p + r * (p_out - p) / l_out,
+                                step)
         out.append(curve)
         curves.append(curve)
     out.append(pts[-1:])

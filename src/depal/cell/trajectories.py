@@ -19,7 +19,6 @@ the load.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -28,7 +27,7 @@ import numpy as np
 from depal.cell.frames import Pose
 from depal.cell.kinematics import KR60
 from depal.cell.planning import CollisionScene
-from depal.cell.timing import Trajectory, blend_corners, time_parameterise
+from depal.cell.timing import Trajectory, blend_corners, parabolic_blend, time_parameterise
 
 __all__ = ["BLEND_RADIUS", "CONTACT_SPEED", "CONTACT_ZONE", "accelerations", "blended",
            "contact_caps", "into_line", "joined", "straight_chain"]
@@ -77,14 +76,10 @@ def joined(path: np.ndarray, line: np.ndarray, scene: CollisionScene,
         b = line[lead]
         r = min(radius, 0.45 * l_in, float(np.linalg.norm(b - p)))
         if r > 1e-6:
-            a = p - r * (p - free[-2]) / l_in
-            turn = float(np.linalg.norm((b - p) / np.linalg.norm(b - p) - (p - a) / r))
-            m = max(4, math.ceil(2 * r / step), math.ceil(turn / 0.05))
-            tau = np.linspace(0.0, 1.0, m + 1)[:, None]
-            curve = (1 - tau) ** 2 * a + 2 * (1 - tau) * tau * p + tau**2 * b
+            curve = parabolic_blend(p - r * (p - free[-2]) / l_in, p, b, step)
             if scene.path_free(curve, step=step, ignore=ignore):
                 out = np.vstack([free[:-1], curve, line[lead + 1:]])
-                return out, len(free) - 1 + m
+                return out, len(free) - 1 + len(curve) - 1
     return np.vstack([free, line[1:]]), len(free) - 1
 
 
