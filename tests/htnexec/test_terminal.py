@@ -43,7 +43,10 @@ def test_run_live_draws_the_tree_in_a_terminal_and_ends():
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             screen = tmux(sock, "capture-pane", "-p", "-t", "live")
-            if "running" in screen and "waiting for arm" in screen and not seen_running:
+            # a frame counts once it is drawn whole (the legend is its last line):
+            # capture-pane can read the terminal halfway through a redraw
+            whole = "○ abstract  ● concrete" in screen
+            if whole and "running" in screen and "waiting for arm" in screen and not seen_running:
                 seen_running = screen
             if "EXIT=" in screen:
                 break
@@ -53,7 +56,7 @@ def test_run_live_draws_the_tree_in_a_terminal_and_ends():
         assert seen_running, screen
         assert "○ store(b1)" in seen_running and "● kr60_" in seen_running
         assert "waiting for arm (held by kr60_" in seen_running
-        assert "resources" in seen_running and "○ abstract  ● concrete" in seen_running
+        assert "resources" in seen_running
         # the end: the final frame stays, every node blue, then the summary lines
         assert "store(b1): accomplished" in screen and "store(b2): accomplished" in screen
         assert "kr60_release(b2)  accomplished" in screen
