@@ -119,3 +119,17 @@ def test_margin_and_held_case(kr60: KR60) -> None:
     assert sc.in_collision(q)
     sc.clear_held()
     assert not sc.in_collision(q)
+
+
+def test_a_case_made_after_a_held_one_is_an_obstacle_to_the_pad(kr60: KR60) -> None:
+    """PyBullet gives a removed body's id to the next body made, with its filter pairs: the
+    held case's "the pad may touch it" must not pass to a case on the pallet."""
+    sc = planning_scene(robot=kr60)
+    q = kr60.ik(Pose(DOWN, np.array([1.2, 0.0, 0.5])), "tcp_vertical", seed=2)
+    assert q is not None
+    pad_z = kr60.fk(q, "tcp_vertical").translation[2]
+    sc.set_held((0.3, 0.3, 0.3), "tcp_vertical", ((0.0, 0.0, 0.15), (0.0, 0.0, 0.0, 1.0)))
+    sc.clear_held()
+    # a case whose top the pad reaches 2 cm into
+    sc.set_boxes([box("under", (1.05, -0.15, pad_z - 0.3), (1.35, 0.15, pad_z + 0.02))])
+    assert sc.in_collision(q)

@@ -140,6 +140,10 @@ class CollisionScene:
 
     def clear_held(self) -> None:
         if self._held is not None:
+            # PyBullet keeps a filter pair after its body is gone and hands the body's id
+            # to the next body made: a box copy would inherit "the pad never hits it"
+            for li in self.gripper_links:
+                self.client.setCollisionFilterPair(self.robot, self._held, li, -1, 1)
             self.client.removeBody(self._held)
         self._held = None
         self._held_offset = None

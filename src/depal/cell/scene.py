@@ -67,6 +67,10 @@ def _static_box(
     return body
 
 
+HALL_M = 10.0
+"""How far (m) the floor runs on beyond the cell on every side."""
+
+
 def build_static(
     c: Any, layout: CellLayout, *, visual: bool = True, inflate: float = 0.0
 ) -> StaticScene:
@@ -79,8 +83,9 @@ def build_static(
     box = functools.partial(_static_box, visual=visual, inflate=inflate)
     fz = layout.floor_z
     (x0, x1), (y0, y1) = layout.cell.x, layout.cell.y
+    # the hall's floor runs on beyond the cell: a case flung out lands on it
     s.floor = box(c, s, "floor", ((x0 + x1) / 2, (y0 + y1) / 2, fz - 0.01),
-                          (x1 - x0, y1 - y0, 0.02), "floor")
+                  (x1 - x0 + 2 * HALL_M, y1 - y0 + 2 * HALL_M, 0.02), "floor")
     ped = layout.robot.pedestal
     s.pedestal = box(c, s, "pedestal", ped.center, ped.size, "pedestal")
     box(c, s, "pallet", layout.pallet.center, layout.pallet.size, "pallet")

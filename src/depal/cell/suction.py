@@ -81,6 +81,7 @@ def grasp(cell: Cell, box_id: str, mode: GraspMode | str, *, max_gap: float = 0.
     cid = c.createConstraint(cell.robot.body, pad, body, -1, p.JOINT_FIXED, [0, 0, 0],
                              rel_pos, [0, 0, 0], rel_orn, [0, 0, 0, 1])
     c.changeConstraint(cid, maxForce=20000.0)
+    cell.grip(body)
     for name in GRIPPER_LINKS:  # the case rests on the pad: no contact fight
         c.setCollisionFilterPair(cell.robot.body, body, cell.links[name], -1, 0)
     tcp_to_box = tcp.inverse() @ Pose.from_quaternion(pos, quat)
@@ -108,7 +109,6 @@ def release(cell: Cell) -> str | None:
     """Switch the suction off; returns the case let go (None when nothing was held)."""
     if cell.held is None:
         return None
-    body = cell.boxes[cell.held.box]
-    for name in GRIPPER_LINKS:
-        cell.bc.setCollisionFilterPair(cell.robot.body, body, cell.links[name], -1, 1)
+    cell.collide_when_apart(cell.boxes[cell.held.box],
+                            [cell.links[name] for name in GRIPPER_LINKS])
     return cell.detach()

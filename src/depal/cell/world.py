@@ -113,6 +113,9 @@ class Cell:
         self.time = 0.0
         self.boxes: dict[str, int] = {}
         self.specs: dict[str, Box] = {}
+        self._apart: dict[int, tuple[int, ...]] = {}
+        """Case body → gripper links whose contacts with it come back once they are apart
+        (see :meth:`collide_when_apart`)."""
         self.held: Held | None = None
         self._snapshot: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.robot_contacts = 0
@@ -152,7 +155,12 @@ class Cell:
     def remove_box(self, box_id: str) -> None:
         if self.held is not None and self.held.box == box_id:
             self.detach()
-        self.bc.removeBody(self.boxes.pop(box_id))
+        body = self.boxes.pop(box_id)
+        self._apart.pop(body, None)
+        # a filter pair outlives its body and would pass to the next body given its id
+        for link in self.links.values():
+            self.bc.setCollisionFilterPair(self.robot.body, body, link, -1, 1)
+        self.bc.removeBody(body)
         self.specs.pop(box_id)
         self._snapshot.pop(box_id, None)
 
@@ -221,6 +229,30 @@ class Cell:
                                     forces=self._forces)
         c.stepSimulation()
         self.time += self.time_step
+        if self._apart:
+            self._rejoin()
+
+    def collide_when_apart(self, body: int, links: Iterable[int]) -> None:
+        """Let ``links`` collide with ``body`` again as soon as nothing of them touches it.
+
+        A case let go may still lie on the pad or a few millimetres into it (a grasp
+        presses the pad on); turning their contacts on then would push them apart with
+        kilonewtons. ``grip`` (a new grasp of it) cancels the wait."""
+        self._apart[body] = tuple(links)
+        self._rejoin()
+
+    def grip(self, body: int) -> None:
+        """The pad takes ``body``: no pending :meth:`collide_when_apart` for it."""
+        self._apart.pop(body, None)
+
+    def _rejoin(self) -> None:
+        c, robot = self.bc, self.robot.body
+        for body, links in list(self._apart.items()):
+            if any(c.getClosestPoints(robot, body, 0.002, linkIndexA=li) for li in links):
+                continue
+            for li in links:
+                c.setCollisionFilterPair(robot, body, li, -1, 1)
+            del self._apart[body]
 
     def settle(
         self, max_s: float = 3.0, min_s: float = 0.2, lin: float = 0.005, ang: float = 0.05
