@@ -8,7 +8,7 @@ perception and the database's requests into the world and watches the store task
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -140,8 +140,9 @@ class Depalletizer:
 
     # -- perception ------------------------------------------------------------------------
 
-    def perceive(self, world: World) -> Perception:
-        """One camera frame; ``detected``, ``known`` and ``barcode`` of each case into the world."""
+    def perceive(self, world: World, tilt_of: Collection[str] = ()) -> Perception:
+        """One camera frame; ``detected``, ``known`` and ``barcode`` of each case into the world
+        (``tilt_of``: cases whose tilt the frame is to measure)."""
         self._world = world
         for box, rec in self.backend.records.items():
             if rec.barcode and rec.recognised_by == "reader" and rec.barcode in self.vision.sizes:
@@ -150,7 +151,8 @@ class Depalletizer:
                 self.vision.read.setdefault(box, rec.barcode)
         held = [self.cell.held.box] if self.cell.held is not None else []
         skip = self.exclude | set(self.backend.stored) | set(held)
-        per = self.vision.update(self.cell, self.robot.knowledge, exclude=sorted(skip))
+        per = self.vision.update(self.cell, self.robot.knowledge, exclude=sorted(skip),
+                                 tilt_of=tilt_of)
         seen = set(per.detected)
         for box in self.cell.boxes:
             if box not in skip:
@@ -433,19 +435,23 @@ class Depalletizer:
         # the faces it showed the camera face elsewhere now
         self.vision.bare.pop(box, None)
         self.vision.labels.pop(box, None)
-        per = self.perceive(world)
-        where = ", ".join(f"{v:.2f}" for v in self.cell.box_pose(box)[0])
+        per = self.perceive(world, tilt_of=(box,))
         seen = {b.id: b for b in per.boxes}
         if box not in seen:
-            self._for_operator(world, box, f"dropped in transit out of the camera's view ({where})")
+            self._for_operator(world, box, "dropped in transit out of the camera's view")
             return
-        if self.cell.tilt(box) > 10.0:  # the perceived box model is upright
-            self._for_operator(world, box, f"dropped in transit, lies tilted ({where})")
+        where = ", ".join(f"{v:.2f}" for v in seen[box].center)  # where the camera saw it
+        tilt = per.views[box].tilt_deg
+        if tilt is not None and tilt > 10.0:  # the perceived box model is upright
+            self._for_operator(world, box, f"dropped in transit, lies tilted {tilt:.0f}° "
+                               f"({where})")
             return
         boxes = self.on_pallet(world)
         mode = self._graspable(world, place=False)(seen[box], boxes, build_graph(boxes))
         if mode is None:
-            self._for_operator(world, box, f"dropped in transit out of reach ({where})")
+            # not now (on another case, against one): it waits its turn like any other;
+            # what it rests on is not taken before it
+            world.set(box, "deferred", f"dropped in transit; cannot be taken as it lies ({where})")
         else:
             world.set(box, "grasp_mode", str(mode))
 

@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("pybullet")
 pytest.importorskip("pinocchio")
 
-from depal.cell.box_fit import fit_top, lay_footprint
+from depal.cell.box_fit import face_tilt, fit_top, lay_footprint
 from depal.cell.camera import DepthNoise
 from depal.cell.layout import ROBOTS_DIR, load_layout
 from depal.cell.perception import VisionSystem
@@ -41,6 +41,22 @@ def test_a_top_face_gives_its_yaw_centre_and_footprint(yaw_deg: float) -> None:
     assert np.allclose(fit.center_xy, (1.2, 0.3), atol=0.005)
     assert np.allclose(sorted(fit.footprint), (0.3, 0.4), atol=0.01)
     assert fit.top_z == pytest.approx(0.5)
+
+
+def test_a_case_lying_tilted_is_told_from_an_upright_one_by_its_faces() -> None:
+    rng = np.random.default_rng(5)
+    top = _rectangle_points(0.3)  # level, seen from above
+    front = np.column_stack([np.full(200, 1.0), rng.uniform(0.2, 0.4, 200),
+                             rng.uniform(0.3, 0.5, 200)])  # plumb, a side in view
+    upright = np.vstack([top, front]) + rng.normal(0.0, 0.003, (len(top) + 200, 3))
+    assert face_tilt(upright) < 2.0
+    for deg in (15.0, 30.0):  # the same top, turned about the y axis
+        t = math.radians(deg)
+        turn = np.array([[math.cos(t), 0.0, math.sin(t)], [0.0, 1.0, 0.0],
+                         [-math.sin(t), 0.0, math.cos(t)]])
+        tilted = (top - top.mean(axis=0)) @ turn.T + rng.normal(0.0, 0.003, top.shape)
+        assert face_tilt(tilted) == pytest.approx(deg, abs=2.0)
+    assert face_tilt(top[:10]) is None
 
 
 def test_a_known_footprint_grows_away_from_the_side_seen_whole() -> None:

@@ -34,6 +34,7 @@ import numpy as np
 __all__ = [
     "BoxFit",
     "canonical",
+    "face_tilt",
     "fit_front",
     "fit_top",
     "hull",
@@ -264,6 +265,38 @@ def _hidden_sides(
             samples = centre + local @ rot.T
             out.append(bool(np.mean(occluded(samples, top_z)) >= 0.5))
     return (out[0], out[1], out[2], out[3])
+
+
+def face_tilt(points: np.ndarray, *, tol: float = 0.01, tries: int = 64,
+              min_points: int = 30) -> float | None:
+    """How far (degrees) the largest flat face among a segment's ``points`` is from level
+    or plumb: about 0 for a case standing upright (its top level, its sides plumb), more
+    for one lying tilted on what it fell on; None for too few points.
+
+    The face is the plane (within ``tol`` m) the most points lie on, among ``tries``
+    planes through three points drawn with a fixed seed, refitted to its points.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < min_points:
+        return None
+    rng = np.random.default_rng(0)
+    best: np.ndarray | None = None
+    count = 0
+    for _ in range(tries):
+        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-9:
+            continue
+        on = np.abs((pts - a) @ (n / norm)) < tol
+        if int(on.sum()) > count:
+            count, best = int(on.sum()), on
+    if best is None or count < 3:
+        return None
+    face = pts[best]
+    normal = np.linalg.svd(face - face.mean(axis=0), full_matrices=False)[2][-1]
+    from_vertical = math.degrees(math.acos(min(1.0, abs(float(normal[2])))))
+    return min(from_vertical, 90.0 - from_vertical)
 
 
 def fit_front(points: np.ndarray, *, min_points: int = 30) -> BoxFit | None:

@@ -62,6 +62,9 @@ class RobotSpec(_Spec):
     home: tuple[float, float, float, float, float, float]
     payload_kg: float = Field(default=60.0, gt=0.0, le=1000.0)
     """What the arm may carry at its flange: the gripper and the case together."""
+    force_guard_n: float = Field(default=800.0, gt=0.0, le=100000.0)
+    """The arm's collision detection in moves near cases (lift, insert, put back): a
+    contact force above this on the arm or the held case stops the move."""
 
 
 class PalletSpec(_Spec):

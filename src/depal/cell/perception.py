@@ -33,6 +33,7 @@ from matplotlib.path import Path as PolygonPath
 from depal.cell.box_fit import (
     BoxFit,
     canonical,
+    face_tilt,
     fit_front,
     fit_top,
     hull,
@@ -112,6 +113,8 @@ class BoxView:
     show whole: there the case may reach further."""
     by_arm: bool = False
     """The arm stands in front of part of it: look again from out of the arm's way."""
+    tilt_deg: float | None = None
+    """:func:`~depal.cell.box_fit.face_tilt` of its points, when asked for (else None)."""
 
     @property
     def visible(self) -> float:
@@ -217,14 +220,14 @@ class VisionSystem:
 
     # -- one frame ---------------------------------------------------------------------------
 
-    def update(self, cell: Cell, knowledge: Knowledge, exclude: Sequence[str] = ()
-               ) -> Perception:
+    def update(self, cell: Cell, knowledge: Knowledge, exclude: Sequence[str] = (),
+               tilt_of: Collection[str] = ()) -> Perception:
         """Perceive, and make ``knowledge``'s pallet what the frame shows (the held case
         and the cases placed are not looked for)."""
         skip = set(exclude) | set(knowledge.placed)
         if knowledge.held is not None:
             skip.add(knowledge.held.box.id)
-        per = self.perceive(cell, exclude=sorted(skip))
+        per = self.perceive(cell, exclude=sorted(skip), tilt_of=tilt_of)
         if knowledge.heights:
             per = replace(per, boxes=[knowledge.measured(b) for b in per.boxes])
         knowledge.bare = {k: list(v) for k, v in self.bare.items()}
@@ -233,9 +236,11 @@ class VisionSystem:
         return per
 
     def perceive(
-        self, cell: Cell, *, exclude: Sequence[str] = (), keep_frame: bool = False
+        self, cell: Cell, *, exclude: Sequence[str] = (), keep_frame: bool = False,
+        tilt_of: Collection[str] = (),
     ) -> Perception:
-        """Render one frame and interpret it; ``exclude`` (the held case) is never reported."""
+        """Render one frame and interpret it; ``exclude`` (the held case) is never reported;
+        the cases in ``tilt_of`` have their tilt measured (``BoxView.tilt_deg``)."""
         cam = self.camera
         frame = capture(cell, cam, noise=self.noise, rng=self.rng)
         skip = set(exclude)
@@ -279,7 +284,8 @@ class VisionSystem:
                                     label_all, detected, recognised,
                                     "none" if seg.fit is None else
                                     ("front" if seg.fit.front_only else "top"),
-                                    _hidden_sides(seg.fit, box), seg.by_arm)
+                                    _hidden_sides(seg.fit, box), seg.by_arm,
+                                    face_tilt(seg.points) if seg.id in tilt_of else None)
             if detected and box is not None:
                 boxes.append(box)
         # front-only cases keep their bottoms: their own tops are what the rest stand on

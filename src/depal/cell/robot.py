@@ -199,7 +199,7 @@ class CellRobot:
 
     def _drive(
         self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None,
-        phase: str = "move", split: tuple[float, str] | None = None,
+        phase: str = "move", split: tuple[float, str] | None = None, guard: bool = False,
     ) -> Iterator[float]:
         yield from self._think()
         # a case just let go may still move: simulate the world until it is still (nothing
@@ -208,7 +208,7 @@ class CellRobot:
         motion = _Motion(traj, 0.0, physics)
         self.motion = motion
         slices = self.cell.drive_steps(traj, physics=physics, slice_s=self.slice_s,
-                                       stop_at=stop_at)
+                                       stop_at=stop_at, guard=guard and physics)
         at, later = split if split is not None else (math.inf, phase)
         for dt in slices:
             before = min(dt, max(0.0, at - motion.t))  # the time before ``at`` is ``phase``'s
@@ -218,7 +218,11 @@ class CellRobot:
             yield dt
             if self._unsettled and self.cell.at_rest():
                 self._unsettled = False
-        if stop_at is None or motion.t >= traj.duration - 1e-9:
+        if self.cell.tripped is not None:
+            self.motion = None  # stopped where it felt the force
+            force, what = self.cell.tripped
+            report.fail(f"stopped by the force guard: {force:.0f} N from {what}")
+        elif stop_at is None or motion.t >= traj.duration - 1e-9:
             self.motion = None  # arrived; otherwise still moving, for a brake
         report.trajectories.append(traj)
 
@@ -440,7 +444,10 @@ class CellRobot:
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:
             yield from self._drive(report, self._fine(line, frame, "all"), physics=True,
-                                   phase="lift")
+                                   phase="lift", guard=True)
+            if not report.ok:  # it pulls on something: the caller lets it go, backs off
+                report.reason = f"lift blocked ({report.reason})"
+                return report
         yield from self._settle(1.5)
         if (kg := self.cell.weigh_held()) is not None:  # lifted and still: weigh it
             self.knowledge.learn_weight(kg)
@@ -564,7 +571,12 @@ class CellRobot:
                 report.ok, report.reason = True, None
                 continue
             yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "all"),
-                                   physics=True, phase="insert")
+                                   physics=True, phase="insert", guard=True)
+            if not report.ok:
+                # it pushes on what is in the compartment: it is let go where it stopped,
+                # and the arm backs out the way it came
+                report.ok, report.reason = True, None
+                line = self._line_to_here(line)
             self._insert = (line, TCP_FRAMES[held.mode])
             self._last_line = line
             return report
@@ -574,6 +586,13 @@ class CellRobot:
 
     def transfer(self, compartment: str, drop_at: float | None = None) -> MotionReport:
         return complete(self.transfer_steps(compartment, drop_at))
+
+    def _line_to_here(self, line: np.ndarray) -> np.ndarray:
+        """The part of a straight move the arm went along before it stopped, ending where
+        it is."""
+        q = self.cell.arm()
+        k = int(np.argmin(np.linalg.norm(line - q, axis=1)))
+        return np.vstack([line[:k + 1], q[None, :]])
 
     def _drop(self, report: MotionReport) -> Iterator[float]:
         """The suction fails: the case falls from where it is, the arm brakes, all settles."""
@@ -642,7 +661,10 @@ class CellRobot:
             if report.ok:
                 for line in reversed(took.lines):
                     yield from self._drive(report, self._fine(line[::-1], took.frame, "all"),
-                                           physics=True, phase="put_back")
+                                           physics=True, phase="put_back", guard=True)
+                    if not report.ok:  # it rests on something already: let go there
+                        report.ok, report.reason = True, None
+                        break
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
                 self.scene.clear_held()

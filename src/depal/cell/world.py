@@ -119,6 +119,8 @@ class Cell:
         self.held: Held | None = None
         self._snapshot: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.robot_contacts = 0
+        self.tripped: tuple[float, str] | None = None
+        """What stopped the last guarded drive: the force (N) and what it came from."""
         """Physics steps in which the arm touched a case it does not hold."""
         self._compartments = self.layout.compartments()
         self._stepping = False
@@ -366,6 +368,7 @@ class Cell:
         kinematic_dt: float = 0.1,
         slice_s: float = math.inf,
         stop_at: float | None = None,
+        guard: bool = False,
     ) -> Iterator[float]:
         """:meth:`drive` in slices of at most ``slice_s`` simulated seconds.
 
@@ -373,8 +376,11 @@ class Cell:
         let the same time pass on its clock, and can stop between slices: the arm is then
         where the trajectory is at that moment, still moving (see :meth:`brake`). With
         ``stop_at`` the drive ends at that moment of the trajectory (rounded up to a step).
-        The slices do exactly what one :meth:`drive` does.
+        The slices do exactly what one :meth:`drive` does. With ``guard`` (physics on), a
+        contact force above the layout's ``force_guard_n`` stops the arm where it is
+        (:attr:`tripped` says what it felt).
         """
+        self.tripped = None
         dur = traj.duration
         end_t = dur if stop_at is None else min(dur, max(0.0, stop_at))
         c = self.bc
@@ -399,8 +405,15 @@ class Cell:
                             if pt[2] in bodies and pt[2] != held_body:
                                 self.robot_contacts += 1
                                 break
+                        if guard and (felt := self._felt(held_body)) is not None:
+                            self.tripped = felt
+                            self._qd_cmd = [0.0] * len(self.joints)
+                            break
                 finally:
                     self._stepping = False
+                if self.tripped is not None:
+                    yield self.time - t0
+                    return
                 if k1 == n:
                     self._q_cmd, self._qd_cmd = traj.end.tolist(), [0.0] * len(self.joints)
             else:
@@ -411,6 +424,27 @@ class Cell:
                 self.time += min(k1 * step, dur) - min(k * step, dur)
             k = k1
             yield self.time - t0
+
+    def _felt(self, held_body: int | None) -> tuple[float, str] | None:
+        """The largest contact force (N) on the arm or the held case from one body, and
+        that body's name, when it is above the guard; None below it."""
+        c, robot = self.bc, self.robot.body
+        skip = {self.static.floor, self.static.pedestal, robot}
+        forces: dict[int, float] = {}
+        for pt in c.getContactPoints(bodyA=robot):
+            if pt[2] not in skip and pt[2] != held_body:
+                forces[pt[2]] = forces.get(pt[2], 0.0) + pt[9]
+        if held_body is not None:
+            for pt in c.getContactPoints(bodyA=held_body):
+                if pt[2] != robot:
+                    forces[pt[2]] = forces.get(pt[2], 0.0) + pt[9]
+        if not forces:
+            return None
+        body = max(forces, key=lambda b: forces[b])
+        if forces[body] <= self.layout.robot.force_guard_n:
+            return None
+        names = {v: k for k, v in self.boxes.items()}
+        return forces[body], names.get(body) or self.static.names.get(body, f"body {body}")
 
     def brake(
         self, traj: Trajectory, t: float, *, physics: bool, ramp: float = 0.3,
