@@ -107,3 +107,21 @@ def test_a_blocked_lift_lets_the_case_go_and_backs_away() -> None:
     assert np.allclose(cell.box_pose("a")[0], before, atol=0.01)
     robot._sync()
     assert not robot.scene.in_collision(cell.arm())
+
+
+def test_a_put_back_onto_a_case_that_moved_under_it_stops_at_the_force_guard() -> None:
+    # "a" taken and lifted; meanwhile a case "b" comes to stand where "a" stood, higher:
+    # lowering "a" the whole way would crush it into "b"
+    cell, robot = _on_top_of_a()
+    assert robot.grasp().ok
+    cell.load_pallet([box("b", (1.0, -0.2, 0.0), (1.3, 0.2, 0.12))])
+    cell.settle()
+    b_before = cell.box_pose("b")[0]
+    report = robot.put_back()
+    assert report.ok, report.reason
+    assert [what for _, what, _ in robot.trips] == ["b"]
+    assert robot.trips[0][2] > cell.layout.robot.force_guard_n
+    assert cell.held is None  # let go where it stopped, on top of "b"
+    cell.settle()
+    assert np.linalg.norm(cell.box_pose("b")[0] - b_before) < 0.02
+    assert cell.box_pose("a")[0][2] > 0.12  # it rests on "b"

@@ -120,6 +120,8 @@ class CellRobot:
         self.on_clear_view: Callable[[], object] | None = None
         """Called when a case has been let go in its compartment, the arm about to back
         out (far from the pallet: the camera sees it clear)."""
+        self.trips: list[tuple[float, str, float]] = []
+        """(time, what, newtons) of every move the force guard stopped."""
         self.queries = 0
         self.motion: _Motion | None = None
         """The motion under way between two slices (None at rest)."""
@@ -221,6 +223,7 @@ class CellRobot:
         if self.cell.tripped is not None:
             self.motion = None  # stopped where it felt the force
             force, what = self.cell.tripped
+            self.trips.append((self.cell.time, what, force))
             report.fail(f"stopped by the force guard: {force:.0f} N from {what}")
         elif stop_at is None or motion.t >= traj.duration - 1e-9:
             self.motion = None  # arrived; otherwise still moving, for a brake

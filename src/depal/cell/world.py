@@ -48,6 +48,10 @@ BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
 
 
+GUARD_BACK_STEPS = 10
+"""Physics steps of its path the arm goes back when the force guard stops it."""
+
+
 @dataclass(slots=True)
 class Held:
     """The case on a pad: which, by which module, and where it sits relative to the pad."""
@@ -406,8 +410,13 @@ class Cell:
                                 self.robot_contacts += 1
                                 break
                         if guard and (felt := self._felt(held_body)) is not None:
+                            # stop, and back off along the path by what the last 40 ms
+                            # brought (a robot's collision reaction): no pressing on
                             self.tripped = felt
+                            back = traj.sample(max(0.0, (j - GUARD_BACK_STEPS) * step))[0]
+                            self._q_cmd = back.tolist()
                             self._qd_cmd = [0.0] * len(self.joints)
+                            self._step()
                             break
                 finally:
                     self._stepping = False
