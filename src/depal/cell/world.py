@@ -123,9 +123,9 @@ class Cell:
         self.held: Held | None = None
         self._snapshot: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.robot_contacts = 0
+        """Physics steps in which the arm touched a case it does not hold."""
         self.tripped: tuple[float, str] | None = None
         """What stopped the last guarded drive: the force (N) and what it came from."""
-        """Physics steps in which the arm touched a case it does not hold."""
         self._compartments = self.layout.compartments()
         self._stepping = False
         self._forces = [1e6] * len(self.joints)
@@ -381,8 +381,8 @@ class Cell:
         where the trajectory is at that moment, still moving (see :meth:`brake`). With
         ``stop_at`` the drive ends at that moment of the trajectory (rounded up to a step).
         The slices do exactly what one :meth:`drive` does. With ``guard`` (physics on), a
-        contact force above the layout's ``force_guard_n`` stops the arm where it is
-        (:attr:`tripped` says what it felt).
+        contact force above the layout's ``force_guard_n`` stops the arm, backed off
+        :data:`GUARD_BACK_STEPS` along the path (:attr:`tripped` says what it felt).
         """
         self.tripped = None
         dur = traj.duration
