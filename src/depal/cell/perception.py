@@ -43,7 +43,7 @@ from depal.cell.box_fit import (
 from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
 from depal.cell.frames import Pose, rot_z
 from depal.cell.knowledge import Believed, Knowledge, products
-from depal.cell.world import LABEL_SIZE
+from depal.cell.world import label_patch
 from depal.selection.cases import Box
 
 if TYPE_CHECKING:
@@ -527,10 +527,7 @@ class VisionSystem:
             face = centre + sign * half[axis] * rot[:, axis]
             if float((cam - face) @ normal) <= 0:
                 continue  # faces away from the camera
-            up_axis = 2 if axis != 2 else 1
-            across_axis = next(a for a in range(3) if a not in (axis, up_axis))
-            hw = min(LABEL_SIZE[0] / 2, 0.8 * half[across_axis])
-            hh = min(LABEL_SIZE[1] / 2, 0.8 * half[up_axis])
+            up_axis, across_axis, hw, hh = label_patch(box.size, axis)
             across, up = rot[:, across_axis], rot[:, up_axis]
             quad = np.array([face + a * hw * across + b * hh * up
                              for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])

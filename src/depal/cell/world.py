@@ -48,6 +48,17 @@ BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
 
 
+def label_patch(size: Sequence[float], axis: int) -> tuple[int, int, float, float]:
+    """Where a label sits on the face of a case of ``size`` normal to its axis ``axis``:
+    the face's up and across axes, and half the label's width and height (the label's
+    size, or 80 % of the face where that is smaller), centred on the face."""
+    half = np.asarray(size, dtype=float) / 2
+    up_axis = 2 if axis != 2 else 1
+    across_axis = next(a for a in range(3) if a not in (axis, up_axis))
+    return (up_axis, across_axis, min(LABEL_SIZE[0] / 2, 0.8 * float(half[across_axis])),
+            min(LABEL_SIZE[1] / 2, 0.8 * float(half[up_axis])))
+
+
 GUARD_BACK_STEPS = 10
 """Physics steps of its path the arm goes back when the force guard stops it."""
 
@@ -540,13 +551,8 @@ class Cell:
 
     def label_half(self, box_id: str) -> tuple[float, float]:
         """Half the label's width and height on its face."""
-        half = np.array(self.specs[box_id].size) / 2
-        face = self.labels[box_id]
-        axis = "xyz".index(face[1])
-        up_axis = 2 if axis != 2 else 1
-        across_axis = next(a for a in range(3) if a not in (axis, up_axis))
-        return (min(LABEL_SIZE[0] / 2, 0.8 * half[across_axis]),
-                min(LABEL_SIZE[1] / 2, 0.8 * half[up_axis]))
+        _, _, hw, hh = label_patch(self.specs[box_id].size, "xyz".index(self.labels[box_id][1]))
+        return hw, hh
 
     def on_label(self, box_id: str, points: np.ndarray, tol: float = 0.015) -> np.ndarray:
         """Which world points lie on the case's label (what a renderer would draw of it)."""
