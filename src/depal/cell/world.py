@@ -416,11 +416,10 @@ class Cell:
                         q, qd = traj.sample(min(j * step, dur))
                         self._q_cmd, self._qd_cmd = q.tolist(), qd.tolist()
                         self._step()
-                        for pt in c.getContactPoints(bodyA=self.robot.body):
-                            if pt[2] in bodies and pt[2] != held_body:
-                                self.robot_contacts += 1
-                                break
-                        if guard and (felt := self._felt(held_body)) is not None:
+                        touching = c.getContactPoints(bodyA=self.robot.body)
+                        if any(pt[2] in bodies and pt[2] != held_body for pt in touching):
+                            self.robot_contacts += 1
+                        if guard and (felt := self._felt(touching, held_body)) is not None:
                             # stop, and back off along the path by what the last 40 ms
                             # brought (a robot's collision reaction): no pressing on
                             self.tripped = felt
@@ -445,13 +444,15 @@ class Cell:
             k = k1
             yield self.time - t0
 
-    def _felt(self, held_body: int | None) -> tuple[float, str] | None:
-        """The largest contact force (N) on the arm or the held case from one body, and
-        that body's name, when it is above the guard; None below it."""
+    def _felt(self, touching: Sequence[Any], held_body: int | None
+              ) -> tuple[float, str] | None:
+        """The largest contact force (N) on the arm (its contact points ``touching``) or the
+        held case from one body, and that body's name, when it is above the guard; None
+        below it."""
         c, robot = self.bc, self.robot.body
         skip = {self.static.floor, self.static.pedestal, robot}
         forces: dict[int, float] = {}
-        for pt in c.getContactPoints(bodyA=robot):
+        for pt in touching:
             if pt[2] not in skip and pt[2] != held_body:
                 forces[pt[2]] = forces.get(pt[2], 0.0) + pt[9]
         if held_body is not None:
