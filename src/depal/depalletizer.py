@@ -20,7 +20,7 @@ from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
 from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
-from depal.selection.graph import DependencyGraph, build_graph
+from depal.selection.graph import REST, DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck
 from htnexec import Context, Executive, primitive
 
@@ -79,6 +79,12 @@ class Depalletizer:
     """
 
     STUCK_TICKS = 1000
+    HIDDEN_REACH = 0.1
+    """How far (m) an unrecognised case may reach past a side of its top the camera did
+    not see: what rests there rests on it (G's rest edges; nothing else is grown)."""
+    MAX_TASKS = 3
+    """Store tasks a case may fail before it is given up: each retry waits until another
+    case was stored since, so the view and what stands around it have changed."""
     LOAD_HEIGHT = 1.8
     """How high above the pallet a load may reach (m): the space the camera must see clear."""
 
@@ -109,6 +115,10 @@ class Depalletizer:
         self.perception: Perception | None = None
         self.current: tuple[str, Tree] | None = None
         self.failures: dict[str, str] = {}
+        self.waiting: dict[str, int] = {}
+        """Cases whose store task failed → cases stored then: tried again after one more."""
+        self.tasks_failed: dict[str, int] = {}
+        self.for_operator: set[str] = set()
         self.requested: dict[str, float] = {}
         self.selections: list[SelectionResult] = []
         self.last: SelectionResult | None = None
@@ -130,8 +140,12 @@ class Depalletizer:
 
     def _no_place(self, ctx: Context, box: str, location: str, why: str) -> None:
         """A held case found no place (its location was unknown until the reader read it):
-        the location is full; the case goes back on the pallet and waits its turn."""
-        self.location_full(ctx.world, location, box, why)
+        the location is full; the case goes back on the pallet and waits its turn. With
+        nothing in the location, the grasp it was taken by has no way in: the check before
+        its next lift knows the location and tries every grasp mode (and gives it up when
+        none has a place)."""
+        if self._occupied(location):
+            self.location_full(ctx.world, location, box, why)
         if self.backend.record(box).attempts >= self.backend.max_takes:
             ctx.world.set(box, "given_up", f"no place in {location} after "
                           f"{self.backend.max_takes} takes ({why})")
@@ -205,6 +219,8 @@ class Depalletizer:
         def graspable(box: Box, boxes: Sequence[Box], graph: DependencyGraph) -> GraspMode | None:
             if world.get(box.id, "given_up"):
                 return None
+            if self.waiting.get(box.id, -1) >= len(self.backend.stored):
+                return None  # its store task failed, and nothing was stored since
             heavy = self.backend.over_payload(box.weight)
             if heavy:
                 world.set(box.id, "given_up", heavy)
@@ -212,23 +228,28 @@ class Depalletizer:
             target = self.target_of(world, box.id) if place else None
             if target is not None and self.cell.layout.unit_of(target).id in self.exchanging:
                 return None
-            mode = check(box, boxes, graph)
-            if mode is None or target is None:
-                return mode
-            why = self.robot.placing.place_for(box, mode, target)
+            if target is None:
+                return check(box, boxes, graph)
+            why = None
+            for mode in check.feasible(box, boxes, graph):
+                why = self.robot.placing.place_for(box, mode, target)
+                if why is None:
+                    return mode  # taken so, it has a place (the first mode may have none)
             if why is None:
-                return mode
+                return None
             if why.startswith(("no room", "cannot place")):
                 if self._occupied(target):
                     self.location_full(world, target, box.id, why)
                     return None
                 # no place in its location with nothing in it: it never fits there
                 fallback = self.cell.layout.exception_location
-                if fallback != target and self.robot.placing.place_for(
-                        box, mode, fallback) is None:
-                    self.backend.to_exception(box.id, f"{box.id} does not fit in {target} ({why})")
-                    world.set(box.id, "target", fallback)
-                    return mode
+                if fallback != target:
+                    for mode in check.feasible(box, boxes, graph):
+                        if self.robot.placing.place_for(box, mode, fallback) is None:
+                            self.backend.to_exception(
+                                box.id, f"{box.id} does not fit in {target} ({why})")
+                            world.set(box.id, "target", fallback)
+                            return mode
                 world.set(box.id, "given_up", f"does not fit in {target}, even empty ({why})")
             return None
 
@@ -312,9 +333,34 @@ class Depalletizer:
         requests = {b.id: float(world.get(b.id, "requested")) for b in boxes
                     if world.has(b.id, "requested") and world.get(b.id, "known")
                     and not world.get(b.id, "given_up")}
-        result = select(boxes, requests, self.w, self._graspable(world))
+        result = select(boxes, requests, self.w, self._graspable(world),
+                        graph=self._graph(boxes))
         self.last = result
         return result
+
+    def _graph(self, boxes: Sequence[Box]) -> DependencyGraph:
+        """G, with a rest edge to whatever stands where an unrecognised case may reach past
+        a side of its top the camera did not see (a taller case beside it hides that side,
+        and often rests on it: lifted, it would drag that case down)."""
+        graph = build_graph(boxes)
+        views = self.perception.views if self.perception is not None else {}
+        grown = []
+        for b in boxes:
+            view = views.get(b.id)
+            if view is None or view.recognised or view.fit != "top" or not any(view.hidden):
+                grown.append(b)
+                continue
+            h = np.array(view.hidden, dtype=float) * self.HIDDEN_REACH
+            local = np.array([h[1] - h[0], h[3] - h[2]]) / 2
+            c, s = np.cos(b.yaw), np.sin(b.yaw)
+            shift = (c * local[0] - s * local[1], s * local[0] + c * local[1])
+            grown.append(b.model_copy(update={
+                "size": (b.size[0] + h[0] + h[1], b.size[1] + h[2] + h[3], b.size[2]),
+                "center": (b.center[0] + shift[0], b.center[1] + shift[1], b.center[2])}))
+        for u, v, kind in build_graph(grown).graph.edges(data="kind"):
+            if kind == REST and not graph.graph.has_edge(u, v):
+                graph.graph.add_edge(u, v, kind=REST)
+        return graph
 
     def _at_home(self) -> bool:
         return bool(np.allclose(self.cell.arm(), self.cell.layout.home, atol=1e-3))
@@ -455,8 +501,15 @@ class Depalletizer:
         else:
             world.set(box, "grasp_mode", str(mode))
 
+    def _may_retry(self, box: str, reason: str) -> bool:
+        """Whether a case whose store task failed may still be on the pallet as it was:
+        not one for an operator, let go elsewhere, or over the payload."""
+        return (box not in self.for_operator
+                and not reason.startswith(("released", "over the payload")))
+
     def _for_operator(self, world: World, box: str, why: str) -> None:
         """A case the arm cannot take any more: given up, and a notice for an operator."""
+        self.for_operator.add(box)
         world.set(box, "given_up", why)
         self.db.notice("operator", self.cell.time, box=box, detail=why)
 
@@ -482,8 +535,20 @@ class Depalletizer:
             self.placed.setdefault(str(world.get(box, "target")), set()).add(box)
         else:
             reason = str(why) if why else _why_failed(tree)
-            self.failures[box] = reason
-            world.set(box, "given_up", reason)
+            failed = self.tasks_failed[box] = self.tasks_failed.get(box, 0) + 1
+            if failed < self.MAX_TASKS and self._may_retry(box, reason):
+                # what failed (no path, a pad that would not hold, a blocked lift) was
+                # judged on one view of the load; given up, it would hold up every case
+                # under it: it waits for the load to change, and is tried again
+                self.waiting[box] = len(self.backend.stored)
+                self.backend.record(box).grasp_failures = 0
+                for attr in ("given_up", "approached", "taken", "at_reader", "target",
+                             "at_target"):
+                    world.unset(box, attr)
+                world.set(box, "waiting", f"{reason} (tried {failed} times)")
+            else:
+                self.failures[box] = reason
+                world.set(box, "given_up", reason)
         self.current = None
         world.set(PALLET_ENTITY, "storing", False)
         world.unset(PALLET_ENTITY, "current")

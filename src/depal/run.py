@@ -450,6 +450,8 @@ class DepalletizingRun:
             given_up = world.get(b.id, "given_up")
             if given_up:
                 reason = str(given_up)
+            elif world.get(b.id, "waiting") and b.id in seen:
+                reason = str(world.get(b.id, "waiting"))  # failed, not retried: no change since
             elif b.id not in seen:
                 reason = "not seen by the camera"
             elif last is not None and last.graph is not None and b.id in last.graph.index and (

@@ -168,3 +168,42 @@ def test_a_case_over_the_payload_is_left_and_reported():
     assert list(left) == ["heavy"] and left["heavy"].startswith("over the payload: 40.0 kg")
     assert [r.id for r in summary.per_box] == ["light"]
     assert job.cell.tool_mass == pytest.approx(29.0, abs=0.1)
+
+
+def test_a_held_case_with_no_way_into_its_empty_location_waits_to_be_taken_another_way():
+    # taken from the side, an unread case is read at the reader and sent to the exception
+    # shelf, which that grasp cannot reach into: the shelf is empty, so it is not full (no
+    # exchange) and the case is not given up (it would hold up every case under it): it
+    # goes back, and the check before its next lift tries every grasp mode for the shelf
+    from types import SimpleNamespace
+
+    from htnexec import World
+
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 2)), warn=lambda _t: None) as job:
+        world = World()
+        job.loop._no_place(SimpleNamespace(world=world), "b1", "shelf1/4",
+                           "cannot place in shelf1/4")
+        assert world.get("b1", "deferred") and not world.get("b1", "given_up")
+        assert job.loop.exchanges == [] and job.db.notices() == []
+
+
+def test_what_stands_on_a_side_of_a_case_the_camera_did_not_see_rests_on_it():
+    # the taller case beside it hides the lower case's -y side, and rests on the strip
+    # the camera did not see: G must not let the lower case be lifted first (on one
+    # pallet that lift dragged 11 cases down)
+    from depal.cell.perception import BoxView, Perception
+
+    lower = box("b1", (0.91, 0.49, 0.0), (1.32, 0.79, 0.167))  # seen 5 cm short at -y
+    taller = box("b2", (1.26, 0.08, 0.167), (1.69, 0.45, 0.393))
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 2)), warn=lambda _t: None) as job:
+        def view(key, hidden):
+            return BoxView(key, 900, 1000, 0, 0, True, False, "top", hidden)
+
+        job.loop.perception = Perception(
+            [lower, taller], ["b1", "b2"], [],
+            {"b1": view("b1", (False, False, True, False)),
+             "b2": view("b2", (False, False, False, False))})
+        assert job.loop._graph([lower, taller]).resting_on("b1") == ["b2"]
+        # seen whole, or recognised (its size laid from the manifest), it is taken as seen
+        job.loop.perception.views["b1"] = view("b1", (False, False, False, False))
+        assert job.loop._graph([lower, taller]).resting_on("b1") == []

@@ -91,6 +91,20 @@ def test_grasp_queries() -> None:
     assert graph.covered_from_above("b5") and not graph.covered_from_above("b6")
 
 
+def test_a_taller_neighbour_perceived_a_few_millimetres_over_does_not_cover_a_top() -> None:
+    # seen side by side, footprints 5 mm into each other (perception's error): the lower
+    # case's top is free for the pad (this once left a pallet's top case to a side grasp
+    # that could not place it, and 22 cases under it were never taken)
+    low = box("b1", (0.90, -0.54, 0.76), (1.453, -0.03, 0.886))
+    tall = box("b2", (1.449, -0.15, 0.77), (1.70, 0.26, 1.0))
+    assert not build_graph([low, tall]).covered_from_above("b1")
+    # reaching well over it, or resting on it, it covers it
+    wide = box("b3", (1.40, -0.15, 0.77), (1.70, 0.26, 1.0))
+    assert build_graph([low, wide]).covered_from_above("b1")
+    on = box("b4", (1.44, -0.15, 0.886), (1.70, 0.26, 1.0))
+    assert build_graph([low, on]).covered_from_above("b1")
+
+
 def test_yawed_box_uses_its_bounding_box() -> None:
     lower = box("b1", (1.0, 0.0, 0.0), (1.4, 0.4, 0.2))
     turned = Box(id="b2", size=(0.3, 0.1, 0.2), center=(1.3, 0.5, 0.3), yaw=1.2)

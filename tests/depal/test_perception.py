@@ -43,6 +43,19 @@ def test_a_top_face_gives_its_yaw_centre_and_footprint(yaw_deg: float) -> None:
     assert fit.top_z == pytest.approx(0.5)
 
 
+def test_lines_of_a_top_face_seen_through_gaps_are_not_taken_for_a_face() -> None:
+    # a case under two others: its front rim, and a line of its top through the gap
+    # between them (as on a pallet where this fit once made a box 15 cm off the pallet)
+    rim = np.column_stack([np.full(60, 0.91), np.linspace(-0.26, 0.15, 60), np.full(60, 0.59)])
+    slit = np.column_stack([np.linspace(0.91, 1.26, 40), np.full(40, -0.048), np.full(40, 0.59)])
+    front = np.column_stack([np.full(300, 0.908), np.tile(np.linspace(-0.26, 0.15, 30), 10),
+                             np.repeat(np.linspace(0.31, 0.57, 10), 30)])
+    assert fit_top(np.vstack([rim, slit, front])) is None
+    # the same face seen whole is a face
+    whole = _rectangle_points(0.0, size=(0.36, 0.41), z=0.59)
+    assert fit_top(np.vstack([whole, front])) is not None
+
+
 def test_a_case_lying_tilted_is_told_from_an_upright_one_by_its_faces() -> None:
     rng = np.random.default_rng(5)
     top = _rectangle_points(0.3)  # level, seen from above

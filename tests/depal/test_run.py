@@ -243,9 +243,12 @@ def test_cancelling_a_motion_is_a_safe_stop_that_keeps_the_case_held():
         assert job.cell.held is not None and job.cell.held.box == box
         assert [e.primitive for e in events if e.kind is EventKind.CANCELLED] == [
             "kr60_to_reader"]
-        # the run goes on: the case is put back where it was, the other one is stored
+        # the run goes on: the case is put back where it was, the other one is stored,
+        # and then the case whose task was cancelled is taken again and stored too
         summary = job.run()
-    assert summary.stored == 1 and [f[0] for f in summary.failed] == [box]
+    assert summary.stored == 2 and summary.failed == []
+    order = [r.id for r in sorted(summary.per_box, key=lambda r: r.stored_at)]
+    assert order[-1] == box and job.backend.records[box].attempts == 2
     assert job.cell.held is None
 
 

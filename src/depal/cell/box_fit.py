@@ -212,13 +212,16 @@ def fit_top(
     band: float = 0.02,
     min_top: int = 30,
     min_side: float = 0.08,
+    min_fill: float = 0.5,
     occluded: Callable[[np.ndarray, float], np.ndarray] | None = None,
 ) -> BoxFit | None:
     """The box seen from above, or None when too little of a top face shows.
 
     ``points`` are the segment's robot-frame points (n, 3). ``occluded(samples, top_z)``,
     given 2-D points just outside a side, says for each whether the image shows
-    something nearer the camera there (the side is hidden, not an edge).
+    something nearer the camera there (the side is hidden, not an edge). The top points
+    must cover ``min_fill`` of their rectangle: a face's rim and a line of it seen through
+    a gap between the cases on it make an L whose rectangle is a box that is not there.
     """
     pts = np.asarray(points, dtype=float)
     if len(pts) < min_top:
@@ -236,6 +239,8 @@ def fit_top(
     top = pts[top_mask]
     xy = top[:, :2]
     centre, yaw, ext = min_area_rect(xy)
+    if _fill(xy, centre, yaw, ext) < min_fill:
+        return None  # lines of a face, not a face
     area = max(float(np.prod(ext)), 1e-6)
     step = math.sqrt(area / len(xy))
     centre, yaw, ext = _refine(xy, centre, yaw, step)
@@ -247,6 +252,16 @@ def fit_top(
         hidden = _hidden_sides(centre, yaw, ext, step, top_z, occluded)
     lowest = float(np.percentile(z, 0.5)) - step / 2
     return BoxFit(centre, yaw, ext, top_z, lowest, len(top), False, hidden, step)
+
+
+def _fill(xy: np.ndarray, centre: np.ndarray, yaw: float, ext: np.ndarray,
+          cell: float = 0.025) -> float:
+    """The share of ``cell``-sized squares of the rectangle that hold a point (a camera
+    2 m away puts a dozen pixels in each square of a face it sees)."""
+    n = np.maximum(np.floor(np.asarray(ext) / cell).astype(int), 1)
+    local = (xy - centre) @ _rot(yaw) + np.asarray(ext) / 2
+    ij = np.clip(np.floor(local / (np.asarray(ext) / n)).astype(int), 0, n - 1)
+    return len(np.unique(ij[:, 0] * n[1] + ij[:, 1])) / float(n[0] * n[1])
 
 
 def _hidden_sides(

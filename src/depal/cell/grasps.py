@@ -233,14 +233,19 @@ class KR60GraspCheck:
                 yield q
 
     def __call__(self, box: Box, boxes: Sequence[Box], graph: DependencyGraph) -> GraspMode | None:
+        return next(self.feasible(box, boxes, graph), None)
+
+    def feasible(self, box: Box, boxes: Sequence[Box], graph: DependencyGraph
+                 ) -> Iterator[GraspMode]:
+        """Every mode the arm can take ``box`` in, preferred first (the next is solved only
+        when asked for: the caller may find the first one has no place for the case)."""
         modes = self.modes(box, graph)
         if not modes:
-            return None
+            return
         self.scene.set_boxes(boxes)
         for mode in modes:
             if self.solve(box, mode) is not None:
-                return mode
-        return None
+                yield mode
 
 
 _DEFAULT_CHECK: KR60GraspCheck | None = None

@@ -34,6 +34,9 @@ REST = "rest"
 """Edge kind: the head box rests on the tail box."""
 OCCLUSION = "occlusion"
 """Edge kind: the head box is wholly in front of the tail box, covering part of its face."""
+SIDE_SLACK = 0.02
+"""How far (m) a taller neighbour's footprint may seem to reach over a box's before it is
+taken to cover it (perceived footprints are a few millimetres off)."""
 
 
 class DependencyGraph:
@@ -79,13 +82,21 @@ class DependencyGraph:
         return any(k == OCCLUSION for k in self._out_kinds(box_id))
 
     def covered_from_above(self, box_id: str) -> bool:
-        """Whether a box overlaps the column above this one's top (blocks a vertical approach)."""
+        """Whether a box overlaps the column above this one's top (blocks a vertical approach).
+
+        A taller neighbour whose bottom is below this top and whose footprint overlaps by
+        less than ``SIDE_SLACK`` is beside it, not above it: solid cases cannot share
+        space, so such a sliver is perception's error, left to the collision check.
+        """
         i = self.index[box_id]
         lo, hi = self.lo, self.hi
         above = hi[:, 2] > hi[i, 2] + OVERLAP_MIN
-        over_x = np.minimum(hi[:, 0], hi[i, 0]) - np.maximum(lo[:, 0], lo[i, 0]) > OVERLAP_MIN
-        over_y = np.minimum(hi[:, 1], hi[i, 1]) - np.maximum(lo[:, 1], lo[i, 1]) > OVERLAP_MIN
-        return bool(np.any(above & over_x & over_y))
+        ox = np.minimum(hi[:, 0], hi[i, 0]) - np.maximum(lo[:, 0], lo[i, 0])
+        oy = np.minimum(hi[:, 1], hi[i, 1]) - np.maximum(lo[:, 1], lo[i, 1])
+        over = (ox > OVERLAP_MIN) & (oy > OVERLAP_MIN)
+        on_top = lo[:, 2] >= hi[i, 2] - 3 * STACK_GAP
+        wide = (ox > SIDE_SLACK) & (oy > SIDE_SLACK)
+        return bool(np.any(above & over & (on_top | wide)))
 
     def _out_kinds(self, box_id: str) -> list[str]:
         return [d["kind"] for d in self.graph.succ[box_id].values()]
