@@ -376,13 +376,23 @@ class Depalletizer:
             (pallet,) = ctx.args
             world = ctx.world
             yield from backend.catch_up(ctx)
+            lost = None
             if cell.held is not None:  # a store task failed with the case in the gripper
                 put_back = cell.held.box
-                yield from backend.skill(None, robot.put_back_steps())
+                report = yield from backend.skill(None, robot.put_back_steps(let_go=False))
+                if not report.ok and cell.held is not None:
+                    yield from self._to_exception(world, put_back, str(report.reason))
+                if cell.held is not None:
+                    report = yield from backend.skill(None, robot.put_back_steps())
+                    if not report.ok:  # let go where the arm stood: maybe not over the pallet
+                        lost = put_back
                 backend.stale = True
                 backend.check_collapses(put_back)
             if backend.stale or self.perception is None:
                 self.perceive(world)
+            if lost is not None and lost not in self.perception.detected:
+                self._for_operator(world, lost, "let go where it was held (no way back to "
+                                   "the pallet), out of the camera's view")
             result = self._select(world)
             if result.selected is not None and self._arm_in_the_way(result.selected):
                 # the arm hides part of the chosen case: look again from out of its way
@@ -422,6 +432,31 @@ class Depalletizer:
             world.set(pallet, "storing", True)
 
         return {"select_next": select_next}
+
+    def _to_exception(self, world: World, box: str, why: str) -> Iterator[float]:
+        """A held case with no way back to the pallet goes to the exception location, where
+        staff sort it (stored there, with a notice), if the arm can put it there."""
+        fallback = self.cell.layout.exception_location
+        backend, robot = self.backend, self.robot
+        report = yield from backend.skill(box, robot.transfer_steps(fallback))
+        if report.dropped:
+            backend.dropped = box  # looked for, as any case dropped in transit
+            return
+        if not report.ok or self.cell.held is None:
+            return
+        report = yield from backend.skill(box, robot.release_steps())
+        backend.check_collapses(box)
+        if report.ok and self.cell.in_compartment(box, fallback):
+            backend.to_exception(box, f"{box} could not be put back ({why})")
+            backend.stored_in(world, box, fallback)
+            self.placed.setdefault(fallback, set()).add(box)
+            self.failures.pop(box, None)
+            for attr in ("given_up", "waiting", "deferred"):
+                world.unset(box, attr)
+        elif self.cell.held is None:
+            where = self.cell.compartment_of(box) or "outside every compartment"
+            self._for_operator(world, box, f"could not be put back ({why}); let go in "
+                               f"{fallback}, it came to rest {where}")
 
     def _arm_in_the_way(self, box: str) -> bool:
         per = self.perception

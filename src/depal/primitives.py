@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from depal.errors import DepalError
 from depal.logistics.database import LogisticsError
-from htnexec import Context, primitive
+from htnexec import Context, World, primitive
 
 if TYPE_CHECKING:
     from depal.cell.motion import MotionReport, Steps
@@ -187,6 +187,19 @@ class KR60Backend:
         ctx.world.set(box, "target", fallback)
         ctx.world.set(box, "unread", fallback)  # kept if it waits: no second reader trip
         ctx.world.set(box, "known", True)
+
+    def stored_in(self, world: World, box: str, location: str) -> None:
+        """``box`` came to rest in ``location``: the record, the database, the world."""
+        rec = self.record(box)
+        rec.target = location
+        rec.stored_at = self.cell.time
+        self.db.record_stored(box, rec.barcode, location, self.cell.time)
+        self.stored.append(box)
+        world.unset(box, "requested")
+        world.set(box, "target", location)
+        world.set(box, "stored", True)
+        if self.on_stored is not None:
+            self.on_stored(rec)
 
     def over_payload(self, weight: float | None) -> str | None:
         """Why a case of ``weight`` kg (None: not known yet) is too heavy to lift, or None."""
@@ -411,14 +424,7 @@ class KR60Backend:
                 where = cell.compartment_of(box) or "outside every compartment"
                 self.give_up(ctx, box, f"released, but it came to rest {where}, not in {target}")
                 return
-            rec = self.record(box)
-            rec.stored_at = cell.time
-            self.db.record_stored(box, rec.barcode, target, cell.time)
-            self.stored.append(box)
-            ctx.world.unset(box, "requested")
-            ctx.world.set(box, "stored", True)
-            if self.on_stored is not None:
-                self.on_stored(rec)
+            self.stored_in(ctx.world, box, target)
 
         return {
             f.__name__: f

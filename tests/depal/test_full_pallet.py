@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("pybullet")
@@ -207,3 +208,29 @@ def test_what_stands_on_a_side_of_a_case_the_camera_did_not_see_rests_on_it():
         # seen whole, or recognised (its size laid from the manifest), it is taken as seen
         job.loop.perception.views["b1"] = view("b1", (False, False, False, False))
         assert job.loop._graph([lower, taller]).resting_on("b1") == []
+
+
+def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_location():
+    # a case was lifted and its store could not go on; meanwhile the camera came to
+    # believe its way back is filled from the lift's end up: it is not dropped where the
+    # arm stands, it goes to the exception location, stored there with a notice
+    from depal.cell.motion import complete
+
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 3)), warn=lambda _t: None) as job:
+        world, robot, cell = job.executive.world, job.robot, job.cell
+        job.loop.perceive(world)
+        top = max(job.loop.perception.boxes, key=lambda b: b.center[2] + b.size[2] / 2)
+        assert robot.approach(top.id, "vertical").ok and robot.grasp().ok
+        lo = top.center[2] - top.size[2] / 2
+        (x0, y0, _), (x1, y1, _) = (np.asarray(top.center) - np.asarray(top.size) / 2,
+                                    np.asarray(top.center) + np.asarray(top.size) / 2)
+        robot.knowledge.pallet["ghost"] = box("ghost", (x0, y0, lo + 0.005), (x1, y1, lo + 0.9))
+        report = complete(robot.put_back_steps(let_go=False))
+        assert not report.ok and cell.held is not None and cell.held.box == top.id
+        robot.knowledge.pallet.pop("ghost")
+        for _ in job.loop._to_exception(world, top.id, str(report.reason)):
+            pass
+        location = cell.layout.exception_location
+        assert cell.held is None and job.backend.stored == [top.id]
+        assert cell.in_compartment(top.id, location) and world.get(top.id, "stored")
+        assert [(n["kind"], n["box"]) for n in job.db.notices()] == [("exception", top.id)]

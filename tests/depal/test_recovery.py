@@ -125,3 +125,23 @@ def test_a_put_back_onto_a_case_that_moved_under_it_stops_at_the_force_guard() -
     cell.settle()
     assert np.linalg.norm(cell.box_pose("b")[0] - b_before) < 0.02
     assert cell.box_pose("a")[0][2] > 0.12  # it rests on "b"
+
+
+def test_a_put_back_whose_way_back_looks_taken_comes_down_from_above_and_feels_its_way() -> None:
+    # "a" taken and lifted; the camera then believes something stands where the held case
+    # is (a belief, not a body): the way back to the lift's end is "in collision", so the
+    # case comes down onto it from above, the force guard feeling what is really there
+    cell, robot = _on_top_of_a()
+    assert robot.grasp().ok
+    lo = cell.box_state("a").center[2] - 0.125  # the held case's bottom
+    robot.knowledge.pallet["ghost"] = box("ghost", (1.0, -0.2, lo + 0.005),
+                                          (1.3, 0.2, lo + 0.04))
+    robot._sync()
+    assert robot.scene.in_collision(cell.arm())  # the lift's end, as the cell now believes
+    report = robot.put_back()
+    assert report.ok, report.reason
+    assert report.phases["put_back"] > 0.5  # up, over and down again: longer than the lift
+    # nothing real was in the way: the guard felt only the pallet, as the case reached it
+    assert cell.held is None and {what for _, what, _ in robot.trips} <= {"pallet"}
+    cell.settle()
+    assert np.linalg.norm(cell.box_pose("a")[0] - (1.15, 0.0, 0.125)) < 0.02

@@ -645,12 +645,13 @@ class CellRobot:
     # -- after a store that failed with a case held: put it back -------------------------------
 
     @timed
-    def put_back_steps(self) -> Steps:
+    def put_back_steps(self, let_go: bool = True) -> Steps:
         """Put the held case down where it was taken from, and back away.
 
         For a store that cannot go on (the reader cannot read it, it has no target, its
         compartment is full): the way back is the lift reversed. When there is no way back
-        the case is let go where it is and the report says so.
+        the case is let go where it is (``let_go``; else it stays held) and the report
+        says so.
         """
         report = MotionReport(True)
         held = self.cell.held
@@ -660,9 +661,17 @@ class CellRobot:
         self._approached = None
         self._insert = None
         if took is not None and took.box == held.box and took.lines:
-            yield from self._move(report, took.lines[-1][-1], phase="put_back")
+            lines = list(took.lines)
+            yield from self._move(report, lines[-1][-1], phase="put_back")
+            if not report.ok and (down := self._down_onto(lines[-1][-1], took.frame)) is not None:
+                # the load changed while the case was away (what the camera saw since
+                # says its way back is taken): come down onto it from above, and let the
+                # force guard say where it rests
+                report.ok, report.reason = True, None
+                yield from self._move(report, down[0], phase="put_back")
+                lines.append(down[::-1])
             if report.ok:
-                for line in reversed(took.lines):
+                for line in reversed(lines):
                     yield from self._drive(report, self._fine(line[::-1], took.frame, "all"),
                                            physics=True, phase="put_back", guard=True)
                     if not report.ok:  # it rests on something already: let go there
@@ -680,12 +689,29 @@ class CellRobot:
                     yield from self._drive(report, self._fine(back, took.frame, "start"),
                                            physics=False, phase="retreat")
                 return report
+        if not let_go:
+            return report.fail("no way back to where it was taken")
         suction.release(self.cell)
         self.knowledge.let_go()
         self.scene.clear_held()
         yield from self._wait(self.cell.layout.gripper.vent_s, "release")
         yield from self._settle(3.0)
         return report.fail("no way back: the case was let go where it was")
+
+    def _down_onto(self, q_top: np.ndarray, frame: str) -> np.ndarray | None:
+        """A straight line down onto ``q_top`` (the lift's end) from a free configuration
+        10–30 cm above it, or None. Only its start is checked free: the way down is felt."""
+        tcp = self.kr60.fk(q_top, frame)
+        for rise in (0.1, 0.2, 0.3):
+            q = self.kr60.ik(tcp.translated(np.array([0.0, 0.0, rise])), frame, q0=q_top,
+                             axis_free=False, restarts=0)
+            if q is None or self.scene.in_collision(q):
+                continue
+            line = self.kr60.cartesian_path(q, frame, tcp)
+            if line is not None and np.allclose(line[-1], q_top, atol=0.05):
+                line[-1] = q_top  # the same pose: end exactly where the lift ended
+                return line
+        return None
 
     def put_back(self) -> MotionReport:
         return complete(self.put_back_steps())
