@@ -6,7 +6,9 @@
 Each seeded pallet is ``depal generate --seed S --height H`` (mixed cases on the
 1.6 × 0.8 m footprint, 20–45 of them at 1 m), plus every pallet in ``examples/pallets``;
 each is depalletized at full speed with the default cell and catalogue. The table gives
-cases stored of cases on the pallet, the cases left and why, collapses, trolley
+cases stored of cases on the pallet (let go in their compartment, and come to rest there:
+the simulator checks the second part, which the cell cannot see), the cases left and
+why, collapses, trolley
 exchanges, mean cycle (simulated), simulated and wall seconds. Runs fan out over
 ``--jobs`` processes; each run is seeded, so the figures do not depend on the fan-out.
 """
@@ -53,12 +55,17 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
     with DepalletizingRun(config, warn=lambda _t: None) as run:
         summary = run.run()
         notices = run.db.notices()
+        misplaced = dict(run.backend.misplaced)
     wall = time.perf_counter() - t0
     return {
         "pallet": name,
         "boxes": summary.boxes,
-        "stored": summary.stored,
-        "failed": [{"id": b, "reason": r} for b, r in summary.failed],
+        # stored: let go inside their compartment and come to rest there (the simulator
+        # checks the second part: the cell sees nothing inside a trolley)
+        "stored": summary.stored - len(misplaced),
+        "failed": [{"id": b, "reason": f"let go in its compartment, came to rest {where}"}
+                   for b, where in sorted(misplaced.items())]
+        + [{"id": b, "reason": r} for b, r in summary.failed],
         "collapses": summary.collapses,
         "exchanges": len(summary.exchanges),
         "stopped": summary.stopped,

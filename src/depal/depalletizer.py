@@ -446,7 +446,7 @@ class Depalletizer:
             return
         report = yield from backend.skill(box, robot.release_steps())
         backend.check_collapses(box)
-        if report.ok and self.cell.in_compartment(box, fallback):
+        if report.ok and backend.let_go_in(box, fallback):
             backend.to_exception(box, f"{box} could not be put back ({why})")
             backend.stored_in(world, box, fallback)
             self.placed.setdefault(fallback, set()).add(box)
@@ -454,9 +454,8 @@ class Depalletizer:
             for attr in ("given_up", "waiting", "deferred"):
                 world.unset(box, attr)
         elif self.cell.held is None:
-            where = self.cell.compartment_of(box) or "outside every compartment"
-            self._for_operator(world, box, f"could not be put back ({why}); let go in "
-                               f"{fallback}, it came to rest {where}")
+            self._for_operator(world, box, f"could not be put back ({why}); let go outside "
+                               f"{fallback}")
 
     def _arm_in_the_way(self, box: str) -> bool:
         per = self.perception
@@ -580,7 +579,8 @@ class Depalletizer:
                 for attr in ("given_up", "approached", "taken", "at_reader", "target",
                              "at_target"):
                     world.unset(box, attr)
-                world.set(box, "waiting", f"{reason} (tried {failed} times)")
+                times = "once" if failed == 1 else f"{failed} times"
+                world.set(box, "waiting", f"{reason} (tried {times})")
             else:
                 self.failures[box] = reason
                 world.set(box, "given_up", reason)

@@ -151,6 +151,9 @@ class KR60Backend:
         """Cases a resumed run found stored already (they stand in their compartments)."""
         self.collapsed: dict[str, float] = {}
         """Cases that moved or tipped while neither held nor stored → when first seen."""
+        self.misplaced: dict[str, str] = {}
+        """Cases logged stored that the simulator says came to rest elsewhere → where. The
+        simulator's truth, for tests and benchmarks only: the cell never reads it."""
         self.stale = True
         """The cell changed since the last perception (a case left, fell or was placed)."""
         self.dropped: str | None = None
@@ -188,8 +191,20 @@ class KR60Backend:
         ctx.world.set(box, "unread", fallback)  # kept if it waits: no second reader trip
         ctx.world.set(box, "known", True)
 
+    def let_go_in(self, box: str, location: str) -> bool:
+        """Whether the arm let ``box`` go inside ``location``, by what the cell knows: where
+        its encoders say the pad stood, and how the case hung from it."""
+        placed = self.robot.knowledge.placed.get(box)
+        comp = self.cell.compartments[location]
+        return placed is not None and comp.contains(placed.corners(), tol=0.02)
+
     def stored_in(self, world: World, box: str, location: str) -> None:
-        """``box`` came to rest in ``location``: the record, the database, the world."""
+        """``box`` was let go in ``location``: the record, the database, the world.
+
+        Where it came to rest is checked against the simulator only for the figures
+        (:attr:`misplaced`): the cell sees nothing inside a trolley."""
+        if not self.cell.in_compartment(box, location):
+            self.misplaced[box] = self.cell.compartment_of(box) or "outside every compartment"
         rec = self.record(box)
         rec.target = location
         rec.stored_at = self.cell.time
@@ -419,10 +434,9 @@ class KR60Backend:
                 raise MotionError(report.reason)
             self.check_collapses(box)
             ctx.world.unset(box, "taken")
-            if not cell.in_compartment(box, target):
-                self.stale = True  # where it came to rest, the camera may see it
-                where = cell.compartment_of(box) or "outside every compartment"
-                self.give_up(ctx, box, f"released, but it came to rest {where}, not in {target}")
+            if not self.let_go_in(box, target):
+                self.stale = True  # where it fell, the camera may see it
+                self.give_up(ctx, box, f"released, but let go outside {target}")
                 return
             self.stored_in(ctx.world, box, target)
 

@@ -57,6 +57,13 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
     # every case stored, each inside the compartment the database gives for its barcode
     assert summary.ok and summary.stored == summary.boxes == 3
     assert all(inside.values()), inside
+    # the cell decided "stored" from where it let each case go (its encoders), and the
+    # simulator agrees for each one
+    assert job.backend.misplaced == {}
+    for rec in summary.per_box:
+        assert job.backend.let_go_in(rec.id, rec.target)
+        other = next(k for k in job.cell.compartments if k != rec.target)
+        assert not job.backend.let_go_in(rec.id, other)
     data = summary.to_json()
     assert list(data) == SUMMARY_KEYS
     assert isinstance(data["boxes"], int) and isinstance(data["stored"], int)
