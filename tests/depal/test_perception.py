@@ -72,6 +72,27 @@ def test_a_case_lying_tilted_is_told_from_an_upright_one_by_its_faces() -> None:
     assert face_tilt(top[:10]) is None
 
 
+def test_a_case_bridging_two_cases_stands_on_them_though_each_holds_little_of_it() -> None:
+    from depal.cell.box_fit import BoxFit, rect_corners
+    from depal.cell.camera import Camera
+
+    vision = VisionSystem(Camera.from_spec(load_layout().camera),
+                          pallet=((0.9, 1.7), (-0.8, 0.8), 0.0))
+
+    def top(x, y, sx, sy, z_top, low):
+        return BoxFit(np.array([x, y]), 0.0, np.array([sx, sy]), z_top, low, 100)
+
+    upper = top(1.3, 0.0, 0.4, 0.4, 0.35, 0.20)  # its bottom edge hidden by what is in front
+    corners = rect_corners(upper.center_xy, 0.0, upper.footprint - 0.02)
+    # two cases 20 cm tall under its two edges, each under a tenth of it
+    fits = {"u": upper, "l": top(1.06, 0.0, 0.16, 0.4, 0.2, 0.0),
+            "r": top(1.54, 0.0, 0.16, 0.4, 0.2, 0.0)}
+    assert vision._support("u", upper, corners, fits) == pytest.approx(0.2)
+    # under one edge only, a neighbour's perceived edge: not what it stands on
+    del fits["r"]
+    assert vision._support("u", upper, corners, fits) == pytest.approx(0.0)
+
+
 def test_a_known_footprint_grows_away_from_the_side_seen_whole() -> None:
     # seen 0.2 along x with its −x side hidden: the case reaches further towards −x
     ext, shift = lay_footprint(np.array([0.2, 0.3]), (True, False, False, False), (0.3, 0.4))

@@ -406,11 +406,11 @@ class VisionSystem:
 
     def _support(self, box_id: str, fit: BoxFit, corners: np.ndarray,
                  fits: dict[str, BoxFit]) -> float:
-        """Where the case's bottom is: on the highest surface seen under its footprint and
-        below every point seen of it (the pallet, the top of a case under it) — snapped to
-        it when its own bottom edge was seen within 3 cm of it, for cases stand on
-        something: no gap left between them is a gap the dependency graph would miss."""
+        """Where the case's bottom is: on the highest surface seen under its footprint (the
+        pallet, a case's top, several at one height that it bridges) below every point seen
+        of it, snapped to when its bottom edge was seen within 3 cm: no gap G would miss."""
         best = self.pallet[2] if self.pallet is not None else 0.0
+        tops: list[tuple[float, float]] = []  # (top, share of the footprint it covers)
         for other, f in fits.items():
             if other == box_id:
                 continue
@@ -421,12 +421,15 @@ class VisionSystem:
                 into = np.array([math.cos(f.yaw), math.sin(f.yaw)])
                 theirs = rect_corners(f.center_xy + into * 0.025, f.yaw,
                                       np.array([0.05, max(float(f.footprint[1]) - 0.02, 0.0)]))
-                need = 0.02
-            else:
-                theirs = rect_corners(f.center_xy, f.yaw, np.maximum(f.footprint - 0.02, 0.0))
-                need = MIN_SUPPORT
-            if _overlap_share(corners, theirs) >= need:
-                best = f.top_z
+                if _overlap_share(corners, theirs) >= 0.02:
+                    best = max(best, f.top_z)
+                continue
+            theirs = rect_corners(f.center_xy, f.yaw, np.maximum(f.footprint - 0.02, 0.0))
+            tops.append((f.top_z, _overlap_share(corners, theirs)))
+        for top, _ in tops:  # bridging several at one height, it stands on them together
+            if top > best and sum(a for z, a in tops
+                                  if abs(z - top) <= 0.02 and a >= 0.03) >= MIN_SUPPORT:
+                best = top
         if fit.bottom_seen and best + SNAP < fit.lowest_z < fit.top_z - MIN_CASE_HEIGHT:
             return fit.lowest_z  # it stands on something the camera does not see
         return best
