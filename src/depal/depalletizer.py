@@ -62,6 +62,10 @@ class Exchange:
                 "exchanged_s": None if self.done_s is None else round(self.done_s, 3)}
 
 
+_TASK_STATE = ("approached", "taken", "at_reader", "target", "at_target")
+"""What a store task wrote of its case: cleared when the case goes back to be taken again."""
+
+
 class Depalletizer:
     """``select_next`` (Algorithm 1 as a primitive) and the run's sensor.
 
@@ -231,7 +235,9 @@ class Depalletizer:
             if target is None:
                 return check(box, boxes, graph)
             why = None
+            modes = []  # every feasible mode, once the loop has run through (solved once)
             for mode in check.feasible(box, boxes, graph):
+                modes.append(mode)
                 why = self.robot.placing.place_for(box, mode, target)
                 if why is None:
                     return mode  # taken so, it has a place (the first mode may have none)
@@ -244,7 +250,7 @@ class Depalletizer:
                 # no place in its location with nothing in it: it never fits there
                 fallback = self.cell.layout.exception_location
                 if fallback != target:
-                    for mode in check.feasible(box, boxes, graph):
+                    for mode in modes:
                         if self.robot.placing.place_for(box, mode, fallback) is None:
                             self.backend.to_exception(
                                 box.id, f"{box.id} does not fit in {target} ({why})")
@@ -344,12 +350,13 @@ class Depalletizer:
         and often rests on it: lifted, it would drag that case down)."""
         graph = build_graph(boxes)
         views = self.perception.views if self.perception is not None else {}
-        grown = []
+        grown, any_grown = [], False
         for b in boxes:
             view = views.get(b.id)
             if view is None or view.recognised or view.fit != "top" or not any(view.hidden):
                 grown.append(b)
                 continue
+            any_grown = True
             h = np.array(view.hidden, dtype=float) * self.HIDDEN_REACH
             local = np.array([h[1] - h[0], h[3] - h[2]]) / 2
             c, s = np.cos(b.yaw), np.sin(b.yaw)
@@ -357,6 +364,8 @@ class Depalletizer:
             grown.append(b.model_copy(update={
                 "size": (b.size[0] + h[0] + h[1], b.size[1] + h[2] + h[3], b.size[2]),
                 "center": (b.center[0] + shift[0], b.center[1] + shift[1], b.center[2])}))
+        if not any_grown:
+            return graph
         for u, v, kind in build_graph(grown).graph.edges(data="kind"):
             if kind == REST and not graph.graph.has_edge(u, v):
                 graph.graph.add_edge(u, v, kind=REST)
@@ -563,7 +572,7 @@ class Depalletizer:
         if world.get(box, "deferred") and not world.get(box, "given_up"):
             # not a failure: the case goes back on the pallet (select_next puts it back)
             # and is taken again when its location has room
-            for attr in ("deferred", "approached", "taken", "at_reader", "target", "at_target"):
+            for attr in ("deferred", *_TASK_STATE):
                 world.unset(box, attr)
         elif world.get(box, "stored"):
             self.placed.setdefault(str(world.get(box, "target")), set()).add(box)
@@ -576,8 +585,7 @@ class Depalletizer:
                 # under it: it waits for the load to change, and is tried again
                 self.waiting[box] = len(self.backend.stored)
                 self.backend.record(box).grasp_failures = 0
-                for attr in ("given_up", "approached", "taken", "at_reader", "target",
-                             "at_target"):
+                for attr in ("given_up", *_TASK_STATE):
                     world.unset(box, attr)
                 times = "once" if failed == 1 else f"{failed} times"
                 world.set(box, "waiting", f"{reason} (tried {times})")
