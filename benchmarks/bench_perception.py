@@ -25,6 +25,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,20 @@ def _footprint_error(est: tuple[float, ...], true: tuple[float, ...], yaw_e: flo
     return max(abs(ex - true[0]), abs(ey - true[1]))
 
 
+def _covered(truth: dict[str, Any]) -> set[str]:
+    """Cases with another standing on them (by the truth): no camera sees their whole top."""
+    out = set()
+    for k, b in truth.items():
+        top = b.center[2] + b.size[2] / 2
+        for o in truth.values():
+            if o.id != k and abs(o.center[2] - o.size[2] / 2 - top) < 0.02 and all(
+                    abs(o.center[i] - b.center[i]) < (o.size[i] + b.size[i]) / 2 - 0.01
+                    for i in (0, 1)):
+                out.add(k)
+                break
+    return out
+
+
 def score_pallet(name: str, pallet: object, noise: float, dropout: float, seed: int
                  ) -> tuple[list[dict[str, object]], list[float], int, int]:
     from depal.cell.camera import DepthNoise
@@ -66,6 +81,7 @@ def score_pallet(name: str, pallet: object, noise: float, dropout: float, seed: 
         per = vision.perceive(cell)
         times.append(time.perf_counter() - t0)
         truth = {k: cell.box_state(k) for k in cell.boxes}
+        covered = _covered(truth)
         for view in per.views.values():
             if view.pixels >= 200:
                 seen_enough += 1
@@ -82,6 +98,7 @@ def score_pallet(name: str, pallet: object, noise: float, dropout: float, seed: 
                 "height": abs(b.size[2] - t.size[2]),
                 "short": t.size[2] - b.size[2] > 0.02,
                 "whole": not any(per.views[b.id].hidden),
+                "free": b.id not in covered,
             })
         tops = sorted(cell.boxes, key=lambda k: -float(cell.corners(k)[:, 2].max()))
         for k in tops[:5]:
@@ -127,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
             r for r in rows if not r["recognised"] and r["fit"] == "top" and r["whole"]],
         "unrecognised, top face": [r for r in rows if not r["recognised"] and r["fit"] == "top"],
         "front face only": [r for r in rows if r["fit"] == "front"],
+        "nothing on it (what the cell may take)": [r for r in rows if r.get("free")],
+        "nothing on it, not recognised": [r for r in rows if r.get("free")
+                                          and not r["recognised"]],
     }
     print(f"{len(jobs)} pallets, {len(times)} frames, {len(rows)} perceived cases; depth σ "
           f"{args.noise * 1000:.1f} mm at 2 m, {args.dropout:.0%} dropped pixels")

@@ -111,6 +111,7 @@ CELL_LAYERS = [
     ["planning"],
     ["world", "motion", "escape", "trajectories"],
     ["grasps", "suction", "camera"],
+    ["label_reading"],
     ["perception", "placing", "carrying"],
     ["robot"],
 ]

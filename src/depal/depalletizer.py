@@ -15,19 +15,20 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from depal.cell.grasps import KR60GraspCheck
-from depal.cell.perception import Perception, VisionSystem
+from depal.cell.perception import SNAP, Perception, VisionSystem
 from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
 from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
-from depal.selection.graph import REST, DependencyGraph, build_graph
+from depal.selection.geometry import extents
+from depal.selection.graph import REST, SIDE_SLACK, DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck
 from htnexec import Context, Executive, primitive
 
 if TYPE_CHECKING:
     from htnexec import Tree, World
 
-__all__ = ["PALLET_ENTITY", "Depalletizer", "Exchange", "ScheduledRequest"]
+__all__ = ["PALLET_ENTITY", "Depalletizer", "Exchange", "ScheduledRequest", "over_unseen"]
 
 log = logging.getLogger("depal.run")
 
@@ -84,8 +85,9 @@ class Depalletizer:
 
     STUCK_TICKS = 1000
     HIDDEN_REACH = 0.1
-    """How far (m) an unrecognised case may reach past a side of its top the camera did
-    not see: what rests there rests on it (G's rest edges; nothing else is grown)."""
+    """How far (m) at least an unrecognised case may reach past a side of its top the
+    cameras did not see: what rests there rests on it (G's rest edges; nothing else is
+    grown). With a manifest, as far as its largest case is long."""
     MAX_TASKS = 3
     """Store tasks a case may fail before it is given up: each retry waits until another
     case was stored since, so the view and what stands around it have changed."""
@@ -202,7 +204,7 @@ class Depalletizer:
         if held is not None:
             points = np.vstack([points, self.robot.knowledge.held_at(self.robot.tcp_now())
                                 .corners()])
-        if self.vision.camera.blocks_view(points, region):
+        if any(cam.blocks_view(points, region) for cam in self.vision.cameras):
             return
         self.perceive(self._world)
         self.robot.compute.in_parallel(self.cell.time)
@@ -351,23 +353,28 @@ class Depalletizer:
         graph = build_graph(boxes)
         views = self.perception.views if self.perception is not None else {}
         grown, any_grown = [], False
+        longest = max((max(c.size[:2]) for c in self.vision.sizes.values()), default=0.0)
         for b in boxes:
             view = views.get(b.id)
             if view is None or view.recognised or view.fit != "top" or not any(view.hidden):
                 grown.append(b)
                 continue
             any_grown = True
-            h = np.array(view.hidden, dtype=float) * self.HIDDEN_REACH
+            seen = np.array([b.size[0], b.size[0], b.size[1], b.size[1]])
+            h = np.array(view.hidden, dtype=float) * np.maximum(self.HIDDEN_REACH, longest - seen)
             local = np.array([h[1] - h[0], h[3] - h[2]]) / 2
             c, s = np.cos(b.yaw), np.sin(b.yaw)
             shift = (c * local[0] - s * local[1], s * local[0] + c * local[1])
             grown.append(b.model_copy(update={
                 "size": (b.size[0] + h[0] + h[1], b.size[1] + h[2] + h[3], b.size[2]),
                 "center": (b.center[0] + shift[0], b.center[1] + shift[1], b.center[2])}))
-        if not any_grown:
-            return graph
-        for u, v, kind in build_graph(grown).graph.edges(data="kind"):
-            if kind == REST and not graph.graph.has_edge(u, v):
+        if any_grown:
+            for u, v, kind in build_graph(grown).graph.edges(data="kind"):
+                if kind == REST and not graph.graph.has_edge(u, v):
+                    graph.graph.add_edge(u, v, kind=REST)
+        floor = self.vision.pallet[2] if self.vision.pallet is not None else 0.0
+        for u, v in over_unseen(grown, floor):
+            if not graph.graph.has_edge(u, v):
                 graph.graph.add_edge(u, v, kind=REST)
         return graph
 
@@ -603,3 +610,27 @@ def _why_failed(tree: Tree) -> str:
         return f"{tree.task} {tree.status}"
     n = failed[0]
     return f"{n.call} failed: {n.reason}" if n.reason else f"{n.call} failed"
+
+
+def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
+    """(under, over) for each case ``over`` believed to stand higher than anything seen
+    under it and above the pallet's top ``floor`` (a case the cameras cannot see carries
+    it), and each case ``under`` lower under its footprint: the unseen case may stand on
+    ``under``, which lifted would drag it and ``over`` down."""
+    if len(boxes) < 2:
+        return []
+    lo, hi = extents(boxes)
+    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
+    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    # [i, j]: j's top lies under i's footprint, lower than i's bottom
+    under = (ox > SIDE_SLACK) & (oy > SIDE_SLACK) & (hi[None, :, 2] < lo[:, None, 2] + SNAP)
+    np.fill_diagonal(under, False)
+    out = []
+    for i, b in enumerate(boxes):
+        if lo[i, 2] < floor + SNAP:
+            continue  # on the pallet
+        tops = hi[under[i], 2]
+        if len(tops) and float(tops.max()) > lo[i, 2] - SNAP:
+            continue  # on what is seen under it
+        out += [(boxes[j].id, b.id) for j in np.flatnonzero(under[i])]
+    return out

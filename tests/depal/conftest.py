@@ -29,11 +29,12 @@ def settled_cell(boxes: list[Box], seed: int = 1):
     return cell
 
 
-def look(robot) -> None:
-    """What the robot's skills know of the cases: what the cell's camera sees now."""
+def look(robot, **options) -> None:
+    """What the robot's skills know of the cases: what the cell's cameras see now."""
     from depal.cell.perception import VisionSystem
 
-    VisionSystem.for_cell(robot.cell, seed=robot.seed).update(robot.cell, robot.knowledge)
+    VisionSystem.for_cell(robot.cell, seed=robot.seed, **options).update(robot.cell,
+                                                                         robot.knowledge)
 
 
 @pytest.fixture

@@ -151,20 +151,30 @@ def test_camera_sees_front_cases_not_hidden_ones() -> None:
     assert cell.moved_boxes() == []
     # labels: on the faces toward the robot, on the lid's top, on the side case's far side
     cell.labels.update({"front": "-x", "hidden": "-x", "lid": "+z", "side": "+x"})
-    vision = VisionSystem.for_cell(cell, seed=0)
+    # the main camera alone, on the robot's side of the pallet
+    vision = VisionSystem.for_cell(cell, seed=0, others=())
     seen = vision.perceive(cell)
     assert seen.detected == ["front", "lid", "side"]
     assert seen.views["hidden"].pixels == 0
     # recognised exactly when its label is in view: not the side case's, facing away
     assert seen.recognised == ["front", "lid"]
     assert seen.views["side"].label_expected == 0
-    cell.labels["side"] = "-x"
-    assert VisionSystem.for_cell(cell, seed=0).perceive(cell).recognised == [
-        "front", "lid", "side"]
     by_id = {b.id: b for b in seen.boxes}
     assert set(by_id) == {"front", "lid", "side"}
     assert np.allclose(by_id["side"].center, (1.2, -0.65, 0.15), atol=0.01)
-    never = VisionSystem.for_cell(cell, seed=0, read_chance=0.0).perceive(cell)
+    # the camera across the pallet sees the far sides: the hidden case's face under the
+    # lid's overhang, and the side case's label
+    both = VisionSystem.for_cell(cell, seed=0).perceive(cell)
+    assert both.detected == ["front", "hidden", "lid", "side"]
+    hidden = next(b for b in both.boxes if b.id == "hidden")
+    assert both.views["hidden"].fit == "front"  # its far face only: its depth unknown
+    assert hidden.center[0] + hidden.size[0] / 2 == pytest.approx(1.71, abs=0.02)
+    assert hidden.center[1] == pytest.approx(0.0, abs=0.02)
+    assert both.recognised == ["front", "lid", "side"]
+    cell.labels["side"] = "-x"
+    assert VisionSystem.for_cell(cell, seed=0, others=()).perceive(cell).recognised == [
+        "front", "lid", "side"]
+    never = VisionSystem.for_cell(cell, seed=0, read_chance=0.0, others=()).perceive(cell)
     assert never.recognised == [] and never.detected == seen.detected
     assert all(b.barcode is None for b in never.boxes)
 
@@ -188,3 +198,22 @@ def test_poses_come_from_depth_seeded_and_within_a_centimetre() -> None:
             continue
         assert np.hypot(b.center[0] - t.center[0], b.center[1] - t.center[1]) < 0.01, b.id
         assert abs(math.remainder(b.yaw - t.yaw, math.pi / 2)) < math.radians(2), b.id
+
+
+def test_a_case_with_a_corner_under_a_trolley_shelf_slides_out_before_it_rises() -> None:
+    # knocked askew, "askew" stands with a corner 3 cm into trolley1, under its upper
+    # shelf (0.55 m): a straight rise would lift the shelf
+    cell = settled_cell([box("base", (1.0, 0.3, 0.0), (1.5, 1.0, 0.2)),
+                         box("askew", (1.05, 0.6, 0.2), (1.45, 1.08, 0.5))])
+    robot = CellRobot(cell, seed=1)
+    look(robot)
+    assert robot.approach("askew", "vertical").ok
+    report = robot.grasp()
+    assert report.ok, report.reason
+    lift = robot._took.lines  # out from under the shelf, then up
+    start, slid, top = (robot.kr60.fk(q, "tcp_vertical").translation
+                        for q in (lift[0][0], lift[0][-1], lift[-1][-1]))
+    assert len(lift) == 2 and slid[1] < start[1] - 0.03 and slid[2] < start[2] + 0.02
+    assert top[2] > slid[2] + 0.03  # then up (as far as the trolley beside it lets it)
+    assert cell.moved_boxes(exclude=["askew"]) == []
+    cell.close()

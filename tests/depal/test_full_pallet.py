@@ -210,6 +210,23 @@ def test_what_stands_on_a_side_of_a_case_the_camera_did_not_see_rests_on_it():
         assert job.loop._graph([lower, taller]).resting_on("b1") == []
 
 
+def test_a_case_standing_on_what_no_camera_sees_rests_on_every_case_under_it():
+    # "top" is believed 12 cm above the case seen under it: an unseen case (under "top",
+    # its faces hidden) carries it, and may stand on "base" or "side"
+    from depal.depalletizer import over_unseen
+
+    base = box("base", (0.9, -0.6, 0.0), (1.3, -0.2, 0.275))
+    side = box("side", (0.9, -0.2, 0.0), (1.3, 0.2, 0.275))
+    top = box("top", (0.9, -0.48, 0.395), (1.37, -0.03, 0.51))
+    far = box("far", (1.4, -0.6, 0.0), (1.7, -0.2, 0.3))  # not under it
+    assert sorted(over_unseen([base, side, top, far], 0.0)) == [("base", "top"),
+                                                               ("side", "top")]
+    # standing on what is seen (within 3 cm), or on the pallet: nothing added
+    seated = box("top", (0.9, -0.48, 0.29), (1.37, -0.03, 0.41))
+    assert over_unseen([base, side, seated, far], 0.0) == []
+    assert over_unseen([box("low", (0.9, -0.6, 0.01), (1.3, -0.2, 0.2)), far], 0.0) == []
+
+
 def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_location():
     # a case was lifted and its store could not go on; meanwhile the camera came to
     # believe its way back is filled from the lift's end up: it is not dropped where the

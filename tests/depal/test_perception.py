@@ -109,7 +109,15 @@ def test_a_generated_pallet_is_perceived_to_a_centimetre_once_read() -> None:
     cell.load_pallet(pallet)
     vision = VisionSystem.for_cell(cell, seed=4, read_chance=1.0, manifest=pallet.boxes)
     per = vision.perceive(cell)
-    read = [b for b in per.boxes if b.id in per.recognised and per.views[b.id].fit == "top"]
+    # a case with another on it shows part of its top: where it reaches under that one is
+    # ambiguous until it is uncovered (the cell never takes it before)
+    truth = {k: cell.box_state(k) for k in cell.boxes}
+    covered = {k for k, b in truth.items() for o in truth.values()
+               if o.id != k and abs(o.center[2] - o.size[2] / 2 - b.center[2] - b.size[2] / 2)
+               < 0.02 and all(abs(o.center[i] - b.center[i]) < (o.size[i] + b.size[i]) / 2
+                              for i in (0, 1))}
+    read = [b for b in per.boxes if b.id in per.recognised and per.views[b.id].fit == "top"
+            and b.id not in covered]
     assert len(read) >= 5
     for b in read:
         t = cell.box_state(b.id)
@@ -122,14 +130,15 @@ def test_a_generated_pallet_is_perceived_to_a_centimetre_once_read() -> None:
 
 
 def test_the_planning_scene_holds_what_the_camera_saw_not_the_simulator() -> None:
-    # "hidden" stands behind the taller "front" and under "lid": the camera cannot see it
+    # "hidden" stands behind the taller "front" and under "lid": the main camera cannot
+    # see it (and here it is the only one)
     cell = settled_cell([
         box("front", (1.0, -0.3, 0.0), (1.4, 0.3, 0.4)),
         box("hidden", (1.41, -0.15, 0.0), (1.71, 0.15, 0.3)),
         box("lid", (1.0, -0.3, 0.4), (1.75, 0.3, 0.6)),
     ])
     robot = CellRobot(cell, seed=0)
-    look(robot)
+    look(robot, others=())
     robot._sync()
     assert "hidden" not in robot.scene.box_ids()
     assert {"front", "lid"} <= set(robot.scene.box_ids())
@@ -211,3 +220,54 @@ def test_a_label_face_outside_the_five_is_refused_naming_the_field() -> None:
 def test_a_pad_larger_than_the_gripper_is_refused_naming_the_field(tmp_path) -> None:
     problems = _refused(tmp_path, lambda d: d.update(gripper={"pad": [0.3, 0.3]}))
     assert "gripper: pad: 0.3 × 0.3 m is larger than the gripper" in problems
+
+
+def _perceived(cell: Cell, box_id: str, **options):
+    per = VisionSystem.for_cell(cell, seed=0, **options).perceive(cell)
+    return next(b for b in per.boxes if b.id == box_id), per.views[box_id]
+
+
+def test_the_camera_across_the_pallet_sees_the_top_a_taller_case_hides() -> None:
+    # from the robot's side, "tall" hides the near half of "low"'s top
+    cell = settled_cell([
+        box("tall", (1.0, -0.3, 0.0), (1.3, 0.3, 0.7)),
+        box("low", (1.32, -0.2, 0.0), (1.7, 0.2, 0.25)),
+    ])
+    main, view = _perceived(cell, "low", others=())
+    assert view.fit == "top" and view.hidden[0]  # its −x side: behind "tall"
+    assert min(main.size[:2]) < 0.25  # believed half as deep as it is
+    fused, view = _perceived(cell, "low")
+    assert sorted(fused.size[:2]) == pytest.approx([0.38, 0.4], abs=0.02)
+    assert fused.center[:2] == pytest.approx((1.51, 0.0), abs=0.01)
+    cell.close()
+
+
+def test_a_case_under_another_seen_from_both_sides_has_its_depth_measured() -> None:
+    cell = settled_cell([
+        box("under", (1.0, -0.2, 0.0), (1.7, 0.2, 0.3)),
+        box("lid", (0.95, -0.3, 0.3), (1.75, 0.3, 0.5)),
+    ])
+    main, view = _perceived(cell, "under", others=())
+    assert view.fit == "front" and main.size[0] < 0.3  # its depth a guess
+    fused, view = _perceived(cell, "under")
+    assert view.fit == "front" and not any(view.hidden)
+    assert fused.size[0] == pytest.approx(0.7, abs=0.03)
+    assert fused.center[:2] == pytest.approx((1.35, 0.0), abs=0.02)
+    cell.close()
+
+
+def test_a_side_seen_whole_before_stays_when_only_the_view_of_it_is_lost() -> None:
+    from depal.cell.knowledge import Knowledge
+
+    knowledge = Knowledge()
+    whole = box("b", (1.0, 0.3, 0.3), (1.38, 0.84, 0.63))
+    knowledge.observe([whole], hidden={"b": (False, False, False, False)})
+    # later its -y half is behind something nearer the cameras: seen 0.26 wide
+    part = box("b", (1.0, 0.58, 0.3), (1.38, 0.84, 0.63))
+    knowledge.observe([part], hidden={"b": (False, False, True, False)})
+    assert knowledge.pallet["b"].size == pytest.approx(whole.size)
+    assert knowledge.hidden["b"] == (False, False, False, False)
+    # the case moved (its top is lower now): what is seen now is what it is
+    fallen = box("b", (1.0, 0.58, 0.2), (1.38, 0.84, 0.53))
+    knowledge.observe([fallen], hidden={"b": (False, False, True, False)})
+    assert knowledge.pallet["b"].size == pytest.approx(fallen.size)

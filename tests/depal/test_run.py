@@ -188,8 +188,8 @@ def test_a_killed_run_resumes_and_stores_every_case_once(tmp_path):
 
 
 def test_a_case_dropped_in_transit_is_perceived_and_taken_again():
-    # seed 12 with a 30 % chance per transfer: one case drops once, near the pallet
-    summary, inside, _ = run_job(RunConfig(seed=12, boxes=4, fault_drop=0.3))
+    # seed 1 with a 30 % chance per transfer: one case drops once, near the pallet
+    summary, inside, _ = run_job(RunConfig(seed=1, boxes=4, fault_drop=0.3))
     attempts = {r.id: r.attempts for r in summary.per_box}
     assert summary.ok and all(inside.values()), summary.failed
     assert sorted(attempts.values()) == [1, 1, 1, 2], attempts

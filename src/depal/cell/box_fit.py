@@ -40,6 +40,7 @@ __all__ = [
     "hull",
     "lay_footprint",
     "min_area_rect",
+    "overlap_share",
     "rect_corners",
 ]
 
@@ -314,24 +315,27 @@ def face_tilt(points: np.ndarray, *, tol: float = 0.01, tries: int = 64,
     return min(from_vertical, 90.0 - from_vertical)
 
 
-def fit_front(points: np.ndarray, *, min_points: int = 30) -> BoxFit | None:
-    """The box seen only from the side: its front face's plane, width and height.
+def fit_front(points: np.ndarray, *, min_points: int = 30, facing: float = -1.0
+              ) -> BoxFit | None:
+    """The box seen only from the side: its face toward ``facing`` × x (−1: the face toward
+    the robot; +1: the face a camera across the pallet sees), its plane, width and height.
 
-    ``center_xy`` is then the front face's centre, not the box's (its depth is unknown).
+    ``center_xy`` is then that face's centre, not the box's (its depth is unknown).
     """
     pts = np.asarray(points, dtype=float)
     if len(pts) < min_points:
         return None
     xy = pts[:, :2]
-    # the face toward the robot: the points nearest it, then the inliers of their line
-    face = xy[xy[:, 0] <= np.percentile(xy[:, 0], 10) + 0.03]
+    # the face toward the camera: the points nearest it, then the inliers of their line
+    ahead = -facing * xy[:, 0]
+    face = xy[ahead <= np.percentile(ahead, 10) + 0.03]
     for _ in range(2):
         mean = face.mean(axis=0)
         _, _, vt = np.linalg.svd(face - mean, full_matrices=False)
         along = vt[0]
         normal = np.array([-along[1], along[0]])
-        if normal[0] > 0:
-            normal = -normal  # outward, toward the robot
+        if normal[0] * facing < 0:
+            normal = -normal  # outward, toward the camera
         dist = (xy - mean) @ normal
         face = xy[np.abs(dist) < 0.01]
         if len(face) < min_points // 2:
@@ -346,6 +350,25 @@ def fit_front(points: np.ndarray, *, min_points: int = 30) -> BoxFit | None:
     top, low = (float(v) for v in np.percentile(pts[:, 2], [99.5, 0.5]))
     return BoxFit(centre, yaw, np.array([0.0, hi - lo + step]), top,
                   low - step / 2, 0, True, (False, False, False, False), step)
+
+
+def overlap_share(a: np.ndarray, b: np.ndarray, n: int = 12) -> float:
+    """The share of quadrilateral ``a`` (4, 2) inside quadrilateral ``b`` (sampled)."""
+    s, t = np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(n) + 0.5) / n)
+    s, t = s.ravel()[:, None], t.ravel()[:, None]
+    pts = a[0] + s * (a[1] - a[0]) + t * (a[3] - a[0])
+    inside = np.ones(len(pts), dtype=bool)
+    for k in range(4):
+        edge = b[(k + 1) % 4] - b[k]
+        rel = pts - b[k]
+        inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) >= 0
+    if not inside.any():  # the other winding
+        inside = np.ones(len(pts), dtype=bool)
+        for k in range(4):
+            edge = b[(k + 1) % 4] - b[k]
+            rel = pts - b[k]
+            inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) <= 0
+    return float(inside.mean())
 
 
 def rect_corners(centre: np.ndarray, yaw: float, ext: np.ndarray) -> np.ndarray:

@@ -135,8 +135,18 @@ class Knowledge:
     ) -> None:
         """A new perception: the pallet is what it shows (held and placed cases aside)."""
         skip = set(self.placed) | ({self.held.box.id} if self.held is not None else set())
+        before, hidden_before = self.pallet, self.hidden
         self.pallet = {b.id: b for b in boxes if b.id not in skip}
         self.hidden = {k: v for k, v in (hidden or {}).items() if k in self.pallet}
+        for k, b in self.pallet.items():  # what is hidden now was seen before
+            old = before.get(k)
+            now_hidden = self.hidden.get(k, (False,) * 4)
+            if (old is not None and any(now_hidden)
+                    and sum(hidden_before.get(k, (False,) * 4)) < sum(now_hidden)
+                    and _within(b, old)):
+                self.pallet[k] = b.model_copy(update={
+                    "size": old.size, "center": old.center, "yaw": old.yaw})
+                self.hidden[k] = hidden_before.get(k, (False,) * 4)
         self.columns = list(columns)
         self.observations += 1
 
@@ -301,3 +311,21 @@ class Knowledge:
             if np.all(olo[:2] < hi[:2] + 0.05) and np.all(ohi[:2] > lo[:2] - 0.05):
                 top = max(top, float(ohi[2]))
         return float(min(0.6, max(0.05, top - lo[2] + 0.03)))
+
+
+def _within(now: Box, before: Box, tol: float = 0.015) -> bool:
+    """Whether ``now`` (a case seen in part) lies inside ``before`` (as it was seen), its
+    top and yaw the same: the case has not moved, the cameras see less of it."""
+    top_now, top_before = (b.center[2] + b.size[2] / 2 for b in (now, before))
+    if abs(top_now - top_before) > 0.01:
+        return False
+    if abs(math.remainder(now.yaw - before.yaw, math.pi / 2)) > math.radians(2):
+        return False
+    rot = rot_z(before.yaw)[:2, :2]
+    half = np.asarray(before.size[:2]) / 2 + tol
+    signs = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)])
+    corners = signs * np.asarray(now.size[:2]) / 2
+    pts = corners @ rot_z(now.yaw)[:2, :2].T + np.asarray(now.center[:2])
+    local = (pts - np.asarray(before.center[:2])) @ rot
+    return bool(np.all(np.abs(local) <= half))
+

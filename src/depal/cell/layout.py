@@ -194,6 +194,9 @@ class CellLayout(_Spec):
     storage: list[StorageSpec]
     reader: ReaderSpec
     camera: CameraSpec
+    extra_cameras: list[CameraSpec] = Field(default_factory=list)
+    """More cameras looking at the pallet (across it from the robot, say): vision fuses
+    their frames with the main camera's, and sees the sides and tops it cannot."""
     gripper: GripperSpec = GripperSpec()
     compute: ComputeSpec = ComputeSpec()
     exception_location: str = Field(

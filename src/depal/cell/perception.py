@@ -1,12 +1,14 @@
-"""What vision makes of the camera's frames: each case's pose and size from depth, and its label.
+"""What vision makes of the cameras' frames: each case's pose and size from depth, and its label.
 
-Per frame (:meth:`VisionSystem.perceive`):
+Per frame (:meth:`VisionSystem.perceive`), one image from each camera of the cell:
 
 1. The instance mask (the stand-in for a trained segmenter and tracker) gives each
    segment's pixels; nothing else is taken from the simulator.
 2. The segment's depth pixels, noisy and with dropouts as the sensor reports them, are
-   back-projected to robot-frame points; segments whose points do not stand over the
-   pallet are not pallet cases.
+   back-projected to robot-frame points, every camera's together; segments whose points
+   do not stand over the pallet are not pallet cases. A side is hidden only where every
+   camera shows something nearer; a case under another seen from its front by one camera
+   and its back by the other has its depth measured.
 3. :mod:`depal.cell.box_fit` fits the top face (or, for a case under another, the front
    face); heights come from what the case rests on (the pallet, or a case seen under it).
 4. *Recognised* (barcode read by vision): detected, at least ``min_label_pixels`` pixels
@@ -28,22 +30,21 @@ from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.path import Path as PolygonPath
 
+from depal.cell import label_reading
 from depal.cell.box_fit import (
     BoxFit,
     canonical,
     face_tilt,
     fit_front,
     fit_top,
-    hull,
     lay_footprint,
+    overlap_share,
     rect_corners,
 )
 from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
-from depal.cell.frames import Pose, rot_z
+from depal.cell.frames import Pose
 from depal.cell.knowledge import Believed, Knowledge, products
-from depal.cell.world import label_patch
 from depal.selection.cases import Box
 
 if TYPE_CHECKING:
@@ -60,36 +61,6 @@ SNAP = 0.03
 MIN_SUPPORT = 0.15
 """The share of a case's footprint another case's top must cover to be what it stands on
 (less is a neighbour whose perceived edge overlaps by noise)."""
-
-
-def _polygon_pixels(poly: np.ndarray, width: int, height: int) -> int:
-    """How many pixel centres of the image fall inside a convex polygon (clipped to the image)."""
-    lo = np.maximum(np.floor(poly.min(axis=0)).astype(int), 0)
-    hi = np.minimum(np.ceil(poly.max(axis=0)).astype(int), [width - 1, height - 1])
-    if np.any(hi < lo):
-        return 0
-    us, vs = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
-    grid = np.column_stack([us.ravel(), vs.ravel()])
-    return int(PolygonPath(poly).contains_points(grid).sum())
-
-
-def _overlap_share(a: np.ndarray, b: np.ndarray, n: int = 12) -> float:
-    """The share of quadrilateral ``a`` (4, 2) inside quadrilateral ``b`` (sampled)."""
-    s, t = np.meshgrid((np.arange(n) + 0.5) / n, (np.arange(n) + 0.5) / n)
-    s, t = s.ravel()[:, None], t.ravel()[:, None]
-    pts = a[0] + s * (a[1] - a[0]) + t * (a[3] - a[0])
-    inside = np.ones(len(pts), dtype=bool)
-    for k in range(4):
-        edge = b[(k + 1) % 4] - b[k]
-        rel = pts - b[k]
-        inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) >= 0
-    if not inside.any():  # the other winding
-        inside = np.ones(len(pts), dtype=bool)
-        for k in range(4):
-            edge = b[(k + 1) % 4] - b[k]
-            rel = pts - b[k]
-            inside &= (edge[0] * rel[:, 1] - edge[1] * rel[:, 0]) <= 0
-    return float(inside.mean())
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,14 +110,32 @@ class Perception:
 
 
 @dataclass(slots=True)
+class _Look:
+    """One camera's share of a segment."""
+
+    camera: Camera
+    frame: RGBDFrame
+    points: np.ndarray
+    pixel_uv: tuple[np.ndarray, np.ndarray]
+    """(v, u) of every pixel of the segment (dropped depth readings included)."""
+    valid_uv: tuple[np.ndarray, np.ndarray]
+    """(v, u) of the pixels behind ``points``."""
+
+
+@dataclass(slots=True)
 class _Segment:
     id: str
-    pixels: int
-    points: np.ndarray
+    looks: list[_Look]
     fit: BoxFit | None
     by_arm: bool = False
-    pixel_uv: tuple[np.ndarray, np.ndarray] = (np.zeros(0, int), np.zeros(0, int))
-    """(v, u) of every pixel of the segment (dropped depth readings included)."""
+
+    @property
+    def pixels(self) -> int:
+        return sum(len(look.pixel_uv[0]) for look in self.looks)
+
+    @property
+    def points(self) -> np.ndarray:
+        return np.vstack([look.points for look in self.looks])
 
 
 class VisionSystem:
@@ -161,6 +150,7 @@ class VisionSystem:
         self,
         camera: Camera,
         *,
+        others: Sequence[Camera] = (),
         seed: int = 0,
         noise: DepthNoise | None = None,
         manifest: Iterable[Box] = (),
@@ -174,6 +164,9 @@ class VisionSystem:
         unreadable: Collection[str] = (),
     ) -> None:
         self.camera = camera
+        """The main camera: the one the arm keeps out of the way of before a frame."""
+        self.cameras = [camera, *others]
+        """Every camera; each frame fuses their images."""
         self.rng = np.random.default_rng(seed)
         self.noise = noise
         listed = list(manifest)
@@ -212,6 +205,7 @@ class VisionSystem:
     def for_cell(cell: Cell, **options: Any) -> VisionSystem:
         spec = cell.layout.camera
         options.setdefault("noise", DepthNoise(spec.depth_noise, spec.dropout))
+        options.setdefault("others", [Camera.from_spec(c) for c in cell.layout.extra_cameras])
         pal = cell.layout.pallet
         (cx, cy, cz), (sx, sy, sz) = pal.center, pal.size
         options.setdefault("pallet", ((cx - sx / 2, cx + sx / 2), (cy - sy / 2, cy + sy / 2),
@@ -233,7 +227,11 @@ class VisionSystem:
         knowledge.bare = {k: list(v) for k, v in self.bare.items()}
         knowledge.labels = dict(self.labels)
         knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()})
-        return per
+        # a side hidden now but seen whole before, the case not moved: what was seen holds
+        views = {k: replace(v, hidden=knowledge.hidden.get(k, v.hidden))
+                 for k, v in per.views.items()}
+        return replace(per, boxes=[knowledge.pallet.get(b.id, b) for b in per.boxes],
+                       views=views)
 
     def perceive(
         self, cell: Cell, *, exclude: Sequence[str] = (), keep_frame: bool = False,
@@ -241,14 +239,14 @@ class VisionSystem:
     ) -> Perception:
         """Render one frame and interpret it; ``exclude`` (the held case) is never reported;
         the cases in ``tilt_of`` have their tilt measured (``BoxView.tilt_deg``)."""
-        cam = self.camera
-        frame = capture(cell, cam, noise=self.noise, rng=self.rng)
+        frames = [capture(cell, cam, noise=self.noise, rng=self.rng) for cam in self.cameras]
+        frame = frames[0]
         skip = set(exclude)
         arm = _grow(np.isin(frame.segmentation, [cell.robot.body]
                             + [cell.boxes[k] for k in skip if k in cell.boxes]), 2)
-        segments = [self._segment(frame, box_id, body, arm) for box_id, body in
+        segments = [self._segment(frames, box_id, body, arm) for box_id, body in
                     sorted(cell.boxes.items()) if box_id not in skip]
-        self.frames += 1
+        self.frames += len(frames)
         self.fitted += sum(s.pixels for s in segments)
         fits = self._front_tops({s.id: s.fit for s in segments if s.fit is not None})
         for seg in segments:
@@ -258,12 +256,11 @@ class VisionSystem:
         for seg in segments:
             box = self._box(seg, fits) if seg.fit is not None else None
             detected = box is not None and seg.pixels >= self.min_pixels
-            label_px, label_all = (self._label_pixels(cell, frame, seg) if seg.pixels
-                                   else (0, 0))
+            label_px, label_all = self._label_seen(cell, seg) if seg.pixels else (0, 0)
             silhouette = 0
             recognised = False
             if box is not None:
-                silhouette = self._silhouette(box)
+                silhouette = label_reading.silhouette(self.camera, box)
                 seen = (label_px >= self.min_label_pixels
                         and label_px >= self.min_label_share * label_all)
                 # the draw happens for every candidate, so one case's luck never shifts another's
@@ -299,20 +296,24 @@ class VisionSystem:
             [k for k, v in views.items() if v.recognised],
             views,
             frame if keep_frame else None,
-            self._height_field(frame, explained),
+            self._height_field(frames, explained),
         )
 
-    def _height_field(self, frame: RGBDFrame, explained: set[int]) -> list[Believed]:
-        """Columns (``cell`` m square) from the pallet's top up to the highest point the depth
-        image shows there that no perceived case, cell furniture or the arm explains."""
+    def _height_field(self, frames: Sequence[RGBDFrame], explained: set[int]) -> list[Believed]:
+        """Columns (``cell`` m square) from the pallet's top up to the highest point any
+        camera's depth shows there that no perceived case, cell furniture or the arm explains."""
         if self.pallet is None:
             return []
-        mask = np.isfinite(frame.depth) & (frame.segmentation >= 0)
-        mask &= ~np.isin(frame.segmentation & 0xFFFFFF, list(explained))
-        vs, us = np.nonzero(mask)
-        if len(us) == 0:
+        found = []
+        for cam, frame in zip(self.cameras, frames, strict=True):
+            mask = np.isfinite(frame.depth) & (frame.segmentation >= 0)
+            mask &= ~np.isin(frame.segmentation & 0xFFFFFF, list(explained))
+            vs, us = np.nonzero(mask)
+            found.append(cam.unproject_depth(us.astype(float), vs.astype(float),
+                                             frame.depth[vs, us]))
+        pts = np.vstack(found)
+        if len(pts) == 0:
             return []
-        pts = self.camera.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
         (x0, x1), (y0, y1), top = self.pallet
         m = 0.1
         keep = ((pts[:, 0] > x0 - m) & (pts[:, 0] < x1 + m) & (pts[:, 1] > y0 - m)
@@ -334,36 +335,76 @@ class VisionSystem:
             out.append(Believed((cell, cell, z - top), Pose(np.eye(3), centre)))
         return out
 
-    def _segment(self, frame: RGBDFrame, box_id: str, body: int, arm: np.ndarray) -> _Segment:
-        mask = frame.segmentation == body
-        pixels = int(mask.sum())
-        by_arm = bool(np.any(mask & arm))
-        every = np.nonzero(mask)
-        valid = np.isfinite(frame.depth[every])
-        vs, us = every[0][valid], every[1][valid]
-        if len(us) == 0:
-            return _Segment(box_id, pixels, np.zeros((0, 3)), None, by_arm, every)
-        pts = self.camera.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
-        if not self._over_pallet(pts):
-            return _Segment(box_id, pixels, pts, None, by_arm, every)
+    def _segment(self, frames: Sequence[RGBDFrame], box_id: str, body: int,
+                 arm: np.ndarray) -> _Segment:
+        """The case's pixels in every camera's frame, fitted together: each camera's points
+        are in the robot frame, and a side is hidden only where every camera is blocked."""
+        looks = []
+        for cam, frame in zip(self.cameras, frames, strict=True):
+            mask = frame.segmentation == body
+            every = np.nonzero(mask)
+            valid = np.isfinite(frame.depth[every])
+            vs, us = every[0][valid], every[1][valid]
+            pts = cam.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
+            looks.append(_Look(cam, frame, pts, every, (vs, us)))
+        seg = _Segment(box_id, looks, None, bool(np.any((frames[0].segmentation == body) & arm)))
+        pts = seg.points
+        if len(pts) == 0 or not self._over_pallet(pts):
+            return seg
 
         def occluded(samples: np.ndarray, top_z: float) -> np.ndarray:
-            return self._occluded(frame, samples, top_z)
+            out = np.ones(len(samples), dtype=bool)
+            for look in looks:
+                out &= self._occluded(look.camera, look.frame, samples, top_z)
+            return out
 
-        fit = fit_top(pts, occluded=occluded) or fit_front(pts)
-        if fit is not None and self._bottom_seen(frame, pts, fit.lowest_z, body):
-            fit = replace(fit, bottom_seen=True, lowest_z=_bottom_edge(pts, us, vs, frame))
-        return _Segment(box_id, pixels, pts, fit, by_arm, every)
+        fit = fit_top(pts, occluded=occluded) or self._fit_faces(looks)
+        if fit is not None:
+            for look in looks:
+                if len(look.points) and self._bottom_seen(look, fit.lowest_z, body):
+                    fit = replace(fit, bottom_seen=True,
+                                  lowest_z=_bottom_edge(look.points, *look.valid_uv[::-1],
+                                                        look.frame))
+                    break
+        seg.fit = fit
+        return seg
 
-    def _bottom_seen(self, frame: RGBDFrame, pts: np.ndarray, lowest: float,
-                     body: int) -> bool:
+    @staticmethod
+    def _fit_faces(looks: Sequence[_Look]) -> BoxFit | None:
+        """A case under another, fitted from the side faces the cameras see: each camera's
+        nearest face; a face seen by one camera and the opposite face by another give the
+        case's depth (``footprint[0]``; else 0, unknown)."""
+        faces = []
+        for look in looks:
+            if len(look.points) == 0:
+                continue
+            facing = 1.0 if look.camera.position[0] > float(np.median(look.points[:, 0])) else -1.0
+            f = fit_front(look.points, facing=facing)
+            if f is not None:
+                faces.append(f)
+        if not faces:
+            return None
+        first = faces[0]
+        into = np.array([math.cos(first.yaw), math.sin(first.yaw)])
+        for other in faces[1:]:
+            back = np.array([math.cos(other.yaw), math.sin(other.yaw)])
+            depth = float((other.center_xy - first.center_xy) @ into)
+            if float(into @ back) < -0.95 and MIN_CASE_HEIGHT <= depth <= 1.2:
+                return replace(first, footprint=np.array([depth, max(first.footprint[1],
+                                                                     other.footprint[1])]),
+                               top_z=max(first.top_z, other.top_z),
+                               lowest_z=min(first.lowest_z, other.lowest_z))
+        return first
+
+    def _bottom_seen(self, look: _Look, lowest: float, body: int) -> bool:
         """Whether the case's lowest points are its bottom edge: just under them in the
         image lies something lower (the pallet, the case under it), not the top of a case
         in front whose edge hides the rest."""
-        low = pts[pts[:, 2] < lowest + 0.01]
+        frame = look.frame
+        low = look.points[look.points[:, 2] < lowest + 0.01]
         if len(low) < 5:
             return False
-        cam = self.camera
+        cam = look.camera
         # where the image shows what lies 2 cm under each of them (straight down in the
         # world: on a side face the image's own "down" runs along the face)
         uv, _ = cam.project(low - np.array([0.0, 0.0, 0.02]))
@@ -388,9 +429,11 @@ class VisionSystem:
         x, y = np.median(pts[:, 0]), np.median(pts[:, 1])
         return bool(x0 - 0.1 <= x <= x1 + 0.1 and y0 - 0.1 <= y <= y1 + 0.1)
 
-    def _occluded(self, frame: RGBDFrame, samples: np.ndarray, top_z: float) -> np.ndarray:
-        """For 2-D points at height ``top_z``: does the image show something nearer there?"""
-        cam = self.camera
+    @staticmethod
+    def _occluded(cam: Camera, frame: RGBDFrame, samples: np.ndarray, top_z: float
+                  ) -> np.ndarray:
+        """For 2-D points at height ``top_z``: does ``cam``'s image show something nearer
+        there?"""
         pts = np.column_stack([samples, np.full(len(samples), top_z)])
         uv, front = cam.project(pts)
         ui, vi = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
@@ -421,11 +464,11 @@ class VisionSystem:
                 into = np.array([math.cos(f.yaw), math.sin(f.yaw)])
                 theirs = rect_corners(f.center_xy + into * 0.025, f.yaw,
                                       np.array([0.05, max(float(f.footprint[1]) - 0.02, 0.0)]))
-                if _overlap_share(corners, theirs) >= 0.02:
+                if overlap_share(corners, theirs) >= 0.02:
                     best = max(best, f.top_z)
                 continue
             theirs = rect_corners(f.center_xy, f.yaw, np.maximum(f.footprint - 0.02, 0.0))
-            tops.append((f.top_z, _overlap_share(corners, theirs)))
+            tops.append((f.top_z, overlap_share(corners, theirs)))
         for top, _ in tops:  # bridging several at one height, it stands on them together
             if top > best and sum(a for z, a in tops
                                   if abs(z - top) <= 0.02 and a >= 0.03) >= MIN_SUPPORT:
@@ -449,7 +492,7 @@ class VisionSystem:
             above = [c.lowest_z for k, c in fits.items()
                      if k != key and not c.front_only and c.bottom_seen
                      and f.top_z < c.lowest_z <= f.top_z + 0.1
-                     and _overlap_share(strip, rect_corners(c.center_xy, c.yaw, c.footprint))
+                     and overlap_share(strip, rect_corners(c.center_xy, c.yaw, c.footprint))
                      >= 0.3]
             if above:
                 out[key] = replace(f, top_z=min(above))
@@ -461,11 +504,14 @@ class VisionSystem:
         if fit.front_only:
             width = float(fit.footprint[1])
             into = np.array([math.cos(fit.yaw), math.sin(fit.yaw)])
-            depth = self.max_depth
-            if self.pallet is not None:  # no deeper than the pallet behind its face
-                far = self.pallet[0][1]
-                depth = float(np.clip((far - fit.center_xy[0]) / max(into[0], 0.1),
-                                      0.1, self.max_depth))
+            depth = float(fit.footprint[0])  # both faces seen
+            if depth <= 0:
+                depth = self.max_depth
+                if self.pallet is not None:  # no deeper than the pallet behind its face
+                    (near, far), _, _ = self.pallet
+                    room = (far - fit.center_xy[0] if into[0] >= 0
+                            else fit.center_xy[0] - near)
+                    depth = float(np.clip(room / max(abs(into[0]), 0.1), 0.1, self.max_depth))
             centre_xy = fit.center_xy + into * depth / 2
             yaw, ext = fit.yaw, np.array([depth, width])
         else:
@@ -508,66 +554,26 @@ class VisionSystem:
             "yaw": float(yaw),
         })
 
-    def _silhouette(self, box: Box) -> int:
-        corners = _box_corners(box)
-        uv, front = self.camera.project(corners)
-        if not np.all(front):
-            return 0
-        return _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
-
     def _note_bare(self, box: Box, seg: _Segment) -> None:
-        """Remember the faces of ``box`` whose central, label-sized patch the frame shows
-        (80 % of its pixels, from the depth points): no label is there."""
-        rot = rot_z(box.yaw)
-        half = np.array(box.size) / 2
-        centre = np.array(box.center)
+        """Remember the faces of ``box`` some camera shows bare around their centre."""
         known = self.bare.setdefault(box.id, [])
-        cam = np.asarray(self.camera.position)
-        for axis, sign in ((0, -1.0), (0, 1.0), (1, -1.0), (1, 1.0), (2, 1.0)):
-            normal = sign * rot[:, axis]
-            if any(float(n @ normal) > 0.95 for n in known):
-                continue
-            face = centre + sign * half[axis] * rot[:, axis]
-            if float((cam - face) @ normal) <= 0:
-                continue  # faces away from the camera
-            up_axis, across_axis, hw, hh = label_patch(box.size, axis)
-            across, up = rot[:, across_axis], rot[:, up_axis]
-            quad = np.array([face + a * hw * across + b * hh * up
-                             for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-            uv, front = self.camera.project(quad)
-            if not np.all(front):
-                continue
-            expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
-            if expected < self.min_label_pixels or len(seg.points) == 0:
-                continue
-            rel = seg.points - face
-            on = ((np.abs(rel @ normal) < 0.02) & (np.abs(rel @ across) <= hw)
-                  & (np.abs(rel @ up) <= hh))
-            if int(on.sum()) >= 0.8 * expected:
-                known.append(normal)
+        for look in seg.looks:
+            known += label_reading.bare_faces(look.camera, box, look.points, known,
+                                              self.min_label_pixels)
 
-    def _label_pixels(self, cell: Cell, frame: RGBDFrame, seg: _Segment) -> tuple[int, int]:
-        """(seen, unoccluded) pixels of the case's label: those the image shows of it (the
-        renderer's exact depth, a stand-in for the label's printed pattern, which
-        TinyRenderer does not draw), and those it would cover with nothing in front."""
-        box_id = seg.id
-        centre, normal, across, up = cell.label(box_id)
-        to_cam = np.asarray(self.camera.position) - centre
-        if float(to_cam @ normal) <= 0:
-            return 0, 0
-        hw, hh = cell.label_half(box_id)
-        quad = np.array([centre + sa * hw * across + sb * hh * up
-                         for sa, sb in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-        uv, front = self.camera.project(quad)
-        if not np.all(front):
-            return 0, 0
-        expected = _polygon_pixels(hull(uv), self.camera.width, self.camera.height)
-        vs, us = seg.pixel_uv
-        if len(us) == 0 or expected == 0:
-            return 0, expected
-        pts = self.camera.unproject(us.astype(float), vs.astype(float),
-                                    frame.depth_buffer[vs, us])
-        return int(cell.on_label(box_id, pts).sum()), expected
+    def _label_seen(self, cell: Cell, seg: _Segment) -> tuple[int, int]:
+        """(seen, unoccluded) pixels of the case's label in the camera that shows most of it
+        (:func:`~depal.cell.label_reading.label_pixels`)."""
+        best = (0, 0)
+        for look in seg.looks:
+            px, expected = label_reading.label_pixels(cell, look.camera, look.frame, seg.id,
+                                                      look.pixel_uv)
+            enough = px >= self.min_label_pixels and px >= self.min_label_share * expected
+            if enough:
+                return px, expected
+            if px > best[0] or best == (0, 0):
+                best = (px, expected)
+        return best
 
 
 def _stand_on(boxes: list[Box], keep: set[str]) -> list[Box]:
@@ -586,7 +592,7 @@ def _stand_on(boxes: list[Box], keep: set[str]) -> list[Box]:
                                 np.maximum(np.array(b.size[:2]) - 0.02, 0.0))
             under = [tops[o.id] for o in boxes if o.id != b.id
                      and bottom + 0.01 < tops[o.id] < top - MIN_CASE_HEIGHT
-                     and _overlap_share(mine, rects[o.id]) >= MIN_SUPPORT]
+                     and overlap_share(mine, rects[o.id]) >= MIN_SUPPORT]
             if under:
                 bottom = max(under)
                 b = b.model_copy(update={
@@ -611,8 +617,8 @@ def _grow(mask: np.ndarray, px: int) -> np.ndarray:
 
 def _hidden_sides(fit: BoxFit | None, box: Box | None) -> tuple[bool, bool, bool, bool]:
     """The fit's hidden sides in the perceived case's frame (its depth, for a case seen
-    only from the front: the back is never seen)."""
-    if fit is None or box is None:
+    only from one side: its back was not seen)."""
+    if fit is None or box is None or (fit.front_only and fit.footprint[0] > 0):
         return (False, False, False, False)
     if fit.front_only:
         # the fitted frame's x runs into the face; the perceived case's may be turned
@@ -639,12 +645,3 @@ def _bottom_edge(pts: np.ndarray, us: np.ndarray, vs: np.ndarray, frame: RGBDFra
     gaps = gaps[np.isfinite(gaps) & (gaps > 0)]
     gap = float(np.clip(np.median(gaps), 0.0, 0.06)) if len(gaps) else 0.0
     return low - gap / 2
-
-
-def _box_corners(box: Box) -> np.ndarray:
-    c = np.asarray(box.center, dtype=float)
-    half = np.asarray(box.size, dtype=float) / 2
-    cz, sz = math.cos(box.yaw), math.sin(box.yaw)
-    rot = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    signs = np.array([[sx, sy, s] for sx in (-1, 1) for sy in (-1, 1) for s in (-1, 1)])
-    return c + (signs * half) @ rot.T

@@ -416,20 +416,36 @@ class CellRobot:
         # margin): sliding along them while lifting is not a collision
         self._sync()
         q = self.cell.arm()
-        ignore = self.scene.held_contacts(q)
         frame = sol.target.frame
         tcp = self.kr60.fk(q, frame)
         if sol.target.mode is GraspMode.VERTICAL:
             # a straight rise cannot hit a case standing beside this one, however close:
-            # only the scene's safety margin would say so
+            # only the scene's safety margin would say so; furniture over it (a trolley's
+            # shelf above a corner standing out of the pallet) it can
             corners = self._corners(box_id)
+            low = float(corners[:, 2].min()) + 0.03
+            ignore = self.scene.held_contacts(q, static_below=low)
             ignore = ignore | self.scene.box_bodies(self.knowledge.beside(box_id, corners))
             rise = self.knowledge.clearance(box_id, corners) if lift is None else lift
             # clear of the neighbours' tops; less where the arm cannot rise that far (the
             # free motion that follows keeps clear of them anyway)
             rises = [rise] + [r for r in (0.15, 0.05) if r < rise] if lift is None else [rise]
             options = [[tcp.translated((0, 0, r))] for r in rises]
+            lines = straight_chain(self.kr60, self.scene, q, frame, options, ignore)
+            if lines is None and (over := self.scene.furniture_over(q, low)):
+                # under a piece of furniture: out from under it first, just off the
+                # support, then up
+                away = corners[:, :2].mean(axis=0) - np.mean([p[:2] for _, p in over], axis=0)
+                axis = np.where(np.abs(away) >= np.abs(away).max(), np.sign(away), 0.0)
+                ways = [np.append(w / max(float(np.linalg.norm(w)), 1e-9), 0.0)
+                        for w in (away, axis)]
+                slides = [[tcp.translated(w * d + (0, 0, 0.015)),
+                           tcp.translated(w * d + (0, 0, r))]
+                          for r in rises for w in ways for d in (0.05, 0.1)]
+                lines = straight_chain(self.kr60, self.scene, q, frame, slides, ignore,
+                                       escape=frozenset(b for b, _ in over))
         else:
+            ignore = self.scene.held_contacts(q)
             # off the support, then out of the row: its whole depth and 5 cm more, so that
             # nothing overhanging is in the way; less when the arm cannot fold that far
             depth = float(np.ptp(self._corners(box_id) @ sol.target.approach))
@@ -441,7 +457,7 @@ class CellRobot:
             options = [[tcp.translated(up), tcp.translated(up - sol.target.approach * d)]
                        + ([tcp.translated(up - sol.target.approach * d + (0, 0, r))] if r else [])
                        for d in pulls for r in rises]
-        lines = straight_chain(self.kr60, self.scene, q, frame, options, ignore)
+            lines = straight_chain(self.kr60, self.scene, q, frame, options, ignore)
         if lines is None:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))

@@ -102,15 +102,17 @@ def build_static(
     box(c, s, f"{r.id}/head", (head[0], head[1], r.window_z),
                 (head_d, r.window[0] + 0.04, r.window[1] + 0.04), "reader",
                 yaw=float(np.arctan2(n[1], n[0])))
-    cam = layout.camera
-    box(c, s, "camera", cam.position, (0.09, 0.25, 0.07), "camera")
-    if cam.beam_z is not None:
-        box(c, s, "camera/beam", (cam.position[0], (y0 + y1) / 2, cam.beam_z),
-                    (0.12, y1 - y0, 0.1), "beam")
-        drop = cam.beam_z - 0.05 - cam.position[2]
-        if drop > 0:
-            box(c, s, "camera/rod", (cam.position[0], cam.position[1], cam.position[2] + drop / 2),
-                        (0.03, 0.03, drop), "beam")
+    for k, cam in enumerate([layout.camera, *layout.extra_cameras]):
+        name = "camera" if k == 0 else f"camera{k + 1}"
+        box(c, s, name, cam.position, (0.09, 0.25, 0.07), "camera")
+        if cam.beam_z is not None:
+            box(c, s, f"{name}/beam", (cam.position[0], (y0 + y1) / 2, cam.beam_z),
+                        (0.12, y1 - y0, 0.1), "beam")
+            drop = cam.beam_z - 0.05 - cam.position[2]
+            if drop > 0:
+                box(c, s, f"{name}/rod",
+                    (cam.position[0], cam.position[1], cam.position[2] + drop / 2),
+                    (0.03, 0.03, drop), "beam")
     return s
 
 

@@ -125,16 +125,20 @@ def contact_caps(kr60: KR60, line: np.ndarray, frame: str, touch: Touch,
 
 
 def straight_chain(kr60: KR60, scene: CollisionScene, q: np.ndarray, frame: str,
-                   options: Sequence[Sequence[Pose]], ignore: frozenset[int] = frozenset()
-                   ) -> list[np.ndarray] | None:
+                   options: Sequence[Sequence[Pose]], ignore: frozenset[int] = frozenset(),
+                   escape: frozenset[int] = frozenset()) -> list[np.ndarray] | None:
     """The first of ``options`` (each a chain of TCP goals, reached by straight moves of
     ``frame`` one after another from ``q``) the arm can follow without collision: its
-    joint polylines; None when none can be followed."""
+    joint polylines; None when none can be followed. The bodies of ``escape`` (overlapped
+    at ``q``) may be overlapped along the first move only, which must end clear of them."""
     for goals in options:
         lines, qa = [], q
-        for goal in goals:
+        for k, goal in enumerate(goals):
             line = kr60.cartesian_path(qa, frame, goal)
-            if line is None or not scene.path_free(line, ignore=ignore):
+            first = escape if k == 0 else frozenset()
+            if line is None or not scene.path_free(line, ignore=ignore | first):
+                break
+            if first and scene.in_collision(line[-1], ignore):
                 break
             lines.append(line)
             qa = line[-1]
