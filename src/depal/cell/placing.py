@@ -57,39 +57,30 @@ class PlacePlanner:
         q_now = self.cell.arm()
         from_top = mode is GraspMode.VERTICAL and comp.open_top
         around = [self.knowledge.corners(b) for b in self.knowledge.ids() if b != box_id]
-        # every turn's spots together, deepest first (then from the −x side; on the floor
-        # before on top of a case): a turn the arm cannot reach the back with does not
-        # take a spot in front and leave the back empty
-        candidates = []
         for k, (case_rot, ext) in enumerate(upright_orientations(mode, tcp_to_box, box_now, comp,
                                                                   size)):
             spots = place_spots(comp, ext, around, from_top=from_top,
                                 front_inset=FRONT_INSET)
             for s, (centre, clear_z) in enumerate(spots):
-                loc = comp.local(np.asarray(centre)[None])[0]
-                stacked = bool(loc[2] - ext[2] / 2 > -comp.size[2] / 2 + 0.01)
-                key = (stacked, -round(float(loc[1]) / 0.02), round(float(loc[0]) / 0.02), k, s)
-                candidates.append((key, k, s, case_rot, ext, centre, clear_z))
-        for _, k, s, case_rot, ext, centre, clear_z in sorted(candidates, key=lambda c: c[0]):
-            yield None
-            if from_top:
-                rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
-                pre_offset = np.array([0.0, 0.0, rise])
-            else:
-                # pushed in from the front: the wrist stands only 12 cm behind the pad,
-                # close under the shelf above
-                pre_offset = -comp.inward * (ext[1] + 0.07)
-            place = Pose(case_rot, centre) @ tcp_to_box.inverse()
-            pre = place.translated(pre_offset)
-            seed = self.seed + 31 * k + 1009 * s
-            for q_place in self.ik_answers(place, frame, q_now, seed):
-                q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
-                if q_pre is None or self.scene.in_collision(q_pre):
-                    continue
-                line = self.kr60.cartesian_path(q_pre, frame, place)
-                if line is None or not self.scene.path_free(line):
-                    continue
-                yield q_pre, line
+                yield None
+                if from_top:
+                    rise = max(0.1, clear_z + 0.05 - (centre[2] - ext[2] / 2))
+                    pre_offset = np.array([0.0, 0.0, rise])
+                else:
+                    # pushed in from the front: the wrist stands only 12 cm behind the pad,
+                    # close under the shelf above
+                    pre_offset = -comp.inward * (ext[1] + 0.07)
+                place = Pose(case_rot, centre) @ tcp_to_box.inverse()
+                pre = place.translated(pre_offset)
+                seed = self.seed + 31 * k + 1009 * s
+                for q_place in self.ik_answers(place, frame, q_now, seed):
+                    q_pre = self.kr60.ik(pre, frame, q0=q_place, axis_free=False, restarts=0)
+                    if q_pre is None or self.scene.in_collision(q_pre):
+                        continue
+                    line = self.kr60.cartesian_path(q_pre, frame, place)
+                    if line is None or not self.scene.path_free(line):
+                        continue
+                    yield q_pre, line
 
     def can_reach(self, compartment: str) -> bool:
         """Whether the arm can put a reference case (30 × 30 × 20 cm, taken from the
