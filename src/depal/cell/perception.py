@@ -340,14 +340,17 @@ class VisionSystem:
         """The case's pixels in every camera's frame, fitted together: each camera's points
         are in the robot frame, and a side is hidden only where every camera is blocked."""
         looks = []
+        by_arm = False
         for cam, frame in zip(self.cameras, frames, strict=True):
             mask = frame.segmentation == body
+            if not looks:  # the arm is kept out of the main camera's way
+                by_arm = bool(np.any(mask & arm))
             every = np.nonzero(mask)
             valid = np.isfinite(frame.depth[every])
             vs, us = every[0][valid], every[1][valid]
             pts = cam.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
             looks.append(_Look(cam, frame, pts, every, (vs, us)))
-        seg = _Segment(box_id, looks, None, bool(np.any((frames[0].segmentation == body) & arm)))
+        seg = _Segment(box_id, looks, None, by_arm)
         pts = seg.points
         if len(pts) == 0 or not self._over_pallet(pts):
             return seg

@@ -205,26 +205,29 @@ class CollisionScene:
         """Bodies the held case overlaps at ``q``: at a grasp, its support and neighbours.
         With ``static_below`` (a height), the cell's furniture counts only where it touches
         the case lower than that: a shelf over a case's corner is in the way of a rise."""
-        if self._held is None:
-            return frozenset()
-        above = ({b for b, _ in self.furniture_over(q, static_below)}
+        points = self._held_overlaps(q)
+        above = ({b for b, _ in self._furniture(points, static_below)}
                  if static_below is not None else set())
-        self.set_configuration(q)
-        self.client.performCollisionDetection()
-        return frozenset(pt[2] for pt in self.client.getContactPoints(bodyA=self._held)
-                         if pt[8] < 0.0 and pt[2] != self.robot and pt[2] not in above)
+        return frozenset(b for b, _ in points if b != self.robot and b not in above)
 
     def furniture_over(self, q: Sequence[float], z: float | None) -> list[tuple[int, np.ndarray]]:
         """(body, point on the held case) where the cell's furniture overlaps the held case
         at ``q`` higher than ``z`` (every overlap for None)."""
+        return self._furniture(self._held_overlaps(q), z)
+
+    def _held_overlaps(self, q: Sequence[float]) -> list[tuple[int, np.ndarray]]:
+        """(body, point on the held case) of every overlap of the held case at ``q``."""
         if self._held is None:
             return []
         self.set_configuration(q)
         self.client.performCollisionDetection()
-        static = set(self.static)
         return [(pt[2], np.asarray(pt[5], dtype=float))
-                for pt in self.client.getContactPoints(bodyA=self._held)
-                if pt[8] < 0.0 and pt[2] in static and (z is None or pt[5][2] >= z)]
+                for pt in self.client.getContactPoints(bodyA=self._held) if pt[8] < 0.0]
+
+    def _furniture(self, points: list[tuple[int, np.ndarray]], z: float | None
+                   ) -> list[tuple[int, np.ndarray]]:
+        static = set(self.static)
+        return [(b, p) for b, p in points if b in static and (z is None or p[2] >= z)]
 
     def motion_free(
         self,
