@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from depal.cell.grasps import KR60GraspCheck
+from depal.cell.label_reading import box_corners
 from depal.cell.perception import SNAP, Perception, VisionSystem
 from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
@@ -91,8 +92,6 @@ class Depalletizer:
     MAX_TASKS = 3
     """Store tasks a case may fail before it is given up: each retry waits until another
     case was stored since, so the view and what stands around it have changed."""
-    LOAD_HEIGHT = 1.8
-    """How high above the pallet a load may reach (m): the space the camera must see clear."""
 
     def __init__(
         self,
@@ -196,15 +195,16 @@ class Depalletizer:
             return
         if self.vision.pallet is None:
             return
-        (x0, x1), (y0, y1), top = self.vision.pallet
-        region = np.array([(x, y, z) for x in (x0, x1) for y in (y0, y1)
-                           for z in (top, top + self.LOAD_HEIGHT)])
-        points = self.cell.arm_points()
+        if self.perception is None:
+            return
+        # what the camera must see: every case last seen (what a removal uncovers lies
+        # inside the outline of what stood over it)
+        regions = [box_corners(b) for b in self.perception.boxes]
+        parts = self.cell.arm_parts()
         held = self.robot.knowledge.held
         if held is not None:
-            points = np.vstack([points, self.robot.knowledge.held_at(self.robot.tcp_now())
-                                .corners()])
-        if any(cam.blocks_view(points, region) for cam in self.vision.cameras):
+            parts.append(self.robot.knowledge.held_at(self.robot.tcp_now()).corners())
+        if any(cam.blocks_view(parts, regions) for cam in self.vision.cameras):
             return
         self.perceive(self._world)
         self.robot.compute.in_parallel(self.cell.time)

@@ -34,6 +34,7 @@ import numpy as np
 __all__ = [
     "BoxFit",
     "canonical",
+    "convex_overlap",
     "face_tilt",
     "fit_front",
     "fit_top",
@@ -92,6 +93,20 @@ def hull(points: np.ndarray) -> np.ndarray:
 
     lower, upper = chain(pts), chain(pts[::-1])
     return np.array(lower[:-1] + upper[:-1])
+
+
+def convex_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two convex 2-D polygons (vertices in order, either sense) share area: no
+    edge of either separates them (touching edges do not count)."""
+    if len(a) < 3 or len(b) < 3:
+        return False
+    for poly in (a, b):
+        edges = np.roll(poly, -1, axis=0) - poly
+        normals = np.column_stack([-edges[:, 1], edges[:, 0]])
+        pa, pb = a @ normals.T, b @ normals.T
+        if np.any((pa.max(axis=0) <= pb.min(axis=0)) | (pb.max(axis=0) <= pa.min(axis=0))):
+            return False
+    return True
 
 
 def _outline(points: np.ndarray, bins: int = 64) -> np.ndarray:

@@ -8,11 +8,14 @@ Gaussian noise growing with the square of the distance, and dropped pixels (NaN)
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
+
+from depal.cell.box_fit import convex_overlap, hull
 
 if TYPE_CHECKING:
     from depal.cell.layout import CameraSpec
@@ -101,16 +104,33 @@ class Camera:
         """World points (n, 3) of pixels from metric depths along the optical axis."""
         return self.unproject(u, v, self.buffer_of(depth))
 
-    def blocks_view(self, points: np.ndarray, region: np.ndarray) -> bool:
-        """Whether any of ``points`` may stand between the camera and the box with corners
-        ``region``: inside the image rectangle the region covers and nearer than its far
-        side (conservative: the rectangle is larger than the region's outline)."""
-        corners, _ = self.project(region)
-        lo, hi = corners.min(axis=0), corners.max(axis=0)
-        far = float(self.distance_along_axis(region).max())
-        uv, front = self.project(points)
-        inside = front & np.all((uv >= lo) & (uv <= hi), axis=1)
-        return bool(np.any(inside & (self.distance_along_axis(points) < far)))
+    def blocks_view(self, parts: Sequence[np.ndarray], regions: Sequence[np.ndarray]) -> bool:
+        """Whether any of ``parts`` (each the corners of a solid: a link's collision box)
+        may stand between the camera and any of ``regions`` (each the corners of a box the
+        camera must see): their outlines in the image overlap, and some of the part is
+        nearer than the region's far side. Exact for boxes, up to their convex outlines."""
+        shapes = []
+        for part in parts:
+            d = self.distance_along_axis(part)
+            if float(d.max()) <= self.near:
+                continue  # behind the camera
+            ahead = part[d > self.near]
+            if len(ahead) < len(part):
+                # what lies behind the near plane is not in the image: the solid (the hull
+                # of its corners) cut there, where every pair of corners crosses it
+                i, j = np.nonzero((d[:, None] > self.near) & (d[None, :] <= self.near))
+                t = (d[i] - self.near) / (d[i] - d[j])
+                ahead = np.vstack([ahead, part[i] + (part[j] - part[i]) * t[:, None]])
+            shapes.append((float(d.min()), hull(self.project(ahead)[0])))
+        for region in regions:
+            corners, front = self.project(region)
+            if not np.all(front):
+                return True
+            outline = hull(corners)
+            far = float(self.distance_along_axis(region).max())
+            if any(near < far and convex_overlap(shape, outline) for near, shape in shapes):
+                return True
+        return False
 
     def distance_along_axis(self, points: np.ndarray) -> np.ndarray:
         """Metric depth (distance along the optical axis) of world points."""

@@ -7,14 +7,24 @@ iterations, camera frames and the segment pixels fitted — and priced from cost
 on a 2-core machine (:class:`~depal.cell.layout.ComputeSpec`; ``benchmarks/bench_compute.py``
 measures them and how well they predict the wall time).
 
-The work is owed until something waits for it: the arm, before its next motion, stands
-still for what it owes (:meth:`ComputeClock.settle`). A frame processed while the arm is
-moving elsewhere (:meth:`ComputeClock.in_parallel`) costs only what is left of it when its
-result is wanted.
+The computer is one worker that does its jobs in order. The arm, before its next motion,
+stands still until the work that motion needs is done (:meth:`ComputeClock.settle`). Work
+need not start when it is wanted:
+
+- a frame processed while the arm is moving elsewhere (:meth:`ComputeClock.in_parallel`)
+  runs from its capture; a plan made after it waits for it, a motion that needs no new
+  plan does not;
+- a plan whose inputs were settled before the motion under way began — where the arm will
+  be, what it is to do next, what the cell knows — runs from then
+  (:meth:`ComputeClock.overlap_from`): the transfer is planned while the case is lifted,
+  the lift while the arm approaches, the next approach while it backs out of a
+  compartment. A plan that turns out not to be wanted (the lift was blocked) is dropped;
+  what the arm does instead is planned from when that is known.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from depal.cell.layout import ComputeSpec
@@ -24,7 +34,7 @@ __all__ = ["ComputeClock", "Owed"]
 
 @dataclass(frozen=True, slots=True)
 class Owed:
-    """Simulated seconds of computing not yet waited for: planning and perceiving."""
+    """Simulated seconds the arm waits for its computer: planning and perceiving."""
 
     plan_s: float = 0.0
     perceive_s: float = 0.0
@@ -46,10 +56,17 @@ class ComputeClock:
         self.watched: list[object] = []
         self._plan_mark = 0.0
         self._perceive_mark = 0.0
-        self._ready_at: float | None = None
+        self._busy_until = -math.inf
+        """When the computer finishes the work handed to it so far."""
+        self._view_until = -math.inf
+        """When the last frame processed in parallel is interpreted."""
+        self._since: float | None = None
+        """The earliest the work owed could have started (None: when it is wanted)."""
         self.plan_total = 0.0
         self.perceive_total = 0.0
-        """Simulated seconds charged so far (on the critical path)."""
+        """Simulated seconds waited so far (on the critical path)."""
+        self.hidden_s = 0.0
+        """Simulated seconds of planning done while the arm moved (off the critical path)."""
         for w in watched:
             self.watch(w)
 
@@ -71,28 +88,52 @@ class ComputeClock:
             perceive += getattr(w, "frames", 0) * s.frame_s + getattr(w, "fitted", 0) * s.pixel_s
         return plan, perceive
 
+    def overlap_from(self, t: float | None) -> None:
+        """The next plan's inputs are settled from simulated time ``t`` on (a motion whose
+        outcome decides nothing starts then); ``None``: the plan waits for what happens."""
+        self._since = t
+
+    def _schedule(self, now: float) -> tuple[Owed, float, float, float]:
+        """(what the arm waits at ``now``, plan work, perceive work, when the computer is
+        done)."""
+        plan, perceive = self._work()
+        plan_w = max(0.0, plan - self._plan_mark)
+        perc_w = max(0.0, perceive - self._perceive_mark)
+        if plan_w == 0.0 and perc_w == 0.0:
+            return Owed(), 0.0, 0.0, self._busy_until  # nothing new: nothing to wait for
+        # a frame taken now is interpreted from now; a plan from when its inputs were
+        # settled; either after whatever the computer was doing
+        start = now if self._since is None or perc_w > 0.0 else self._since
+        seen = max(start, self._busy_until) + perc_w
+        done = seen + plan_w
+        wait = max(0.0, done - now)
+        waiting_to_see = min(wait, max(0.0, max(seen if perc_w else -math.inf,
+                                                self._view_until) - now))
+        return Owed(wait - waiting_to_see, waiting_to_see), plan_w, perc_w, done
+
     def owed(self, now: float) -> Owed:
         """What a wait at simulated time ``now`` would take."""
-        plan, perceive = self._work()
-        left = 0.0 if self._ready_at is None else max(0.0, self._ready_at - now)
-        return Owed(max(0.0, plan - self._plan_mark),
-                    max(0.0, perceive - self._perceive_mark) + left)
+        return self._schedule(now)[0]
 
     def settle(self, now: float) -> Owed:
         """The work owed at ``now``, now waited for (the caller lets that time pass)."""
-        owed = self.owed(now)
-        self._plan_mark, self._perceive_mark = self._work()
-        self._ready_at = None
+        owed, plan_w, perc_w, done = self._schedule(now)
+        if plan_w or perc_w:
+            self._plan_mark, self._perceive_mark = self._work()
+            self._busy_until = done
+            self._since = None
+            self.hidden_s += max(0.0, plan_w - owed.plan_s) if not perc_w else 0.0
         self.plan_total += owed.plan_s
         self.perceive_total += owed.perceive_s
         return owed
 
     def in_parallel(self, now: float) -> float:
         """The perceiving done since the last settle ran beside a motion, from ``now``: its
-        result is ready that much later, and only what remains then is waited for.
-        Returns the seconds it takes."""
+        result is ready that much later (after what the computer was doing), and only what
+        remains then is waited for, by a plan made after it. Returns the seconds it takes."""
         _plan, perceive = self._work()
         took = max(0.0, perceive - self._perceive_mark)
         self._perceive_mark = perceive
-        self._ready_at = max(self._ready_at or now, now + took)
+        self._view_until = max(now, self._busy_until) + took
+        self._busy_until = self._view_until
         return took

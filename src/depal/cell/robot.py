@@ -202,8 +202,13 @@ class CellRobot:
     def _drive(
         self, report: MotionReport, traj: Trajectory, physics: bool, stop_at: float | None = None,
         phase: str = "move", split: tuple[float, str] | None = None, guard: bool = False,
+        decided: bool = False,
     ) -> Iterator[float]:
+        """Drive ``traj`` in slices. ``decided``: what the arm does after this motion, and
+        from where, is settled now, so its planning runs while this motion does
+        (:meth:`ComputeClock.overlap_from`)."""
         yield from self._think()
+        self.compute.overlap_from(self.cell.time if decided else None)
         # a case just let go may still move: simulate the world until it is still (nothing
         # is held then: the arm moves on while the case settles in its compartment)
         physics = physics or self._unsettled
@@ -222,6 +227,7 @@ class CellRobot:
                 self._unsettled = False
         if self.cell.tripped is not None:
             self.motion = None  # stopped where it felt the force
+            self.compute.overlap_from(None)  # what was planned for after it is not wanted
             force, what = self.cell.tripped
             self.trips.append((self.cell.time, what, force))
             report.fail(f"stopped by the force guard: {force:.0f} N from {what}")
@@ -256,6 +262,7 @@ class CellRobot:
         self, report: MotionReport, q_goal: Sequence[float],
         ignore: frozenset[int] = frozenset(), stop_fraction: float | None = None,
         phase: str = "move", then: tuple[np.ndarray, str, str] | None = None,
+        decided: bool = False,
     ) -> Iterator[float]:
         """Plan from the arm's configuration to ``q_goal`` and drive there (no physics).
 
@@ -278,7 +285,7 @@ class CellRobot:
             traj, split = into_line(self.kr60, self.scene, plan.path, line, frame, ignore,
                                     self.speed, self.fine_speed * self.speed, self._amax(), step)
             yield from self._drive(report, traj, physics=False, phase=phase,
-                                   split=(split, phase2))
+                                   split=(split, phase2), decided=decided)
             return
         path = blended(plan.path, self.scene, ignore, step=step)
         traj = believed_carry(path, self.knowledge, self.cell, self.kr60, self.speed,
@@ -323,6 +330,7 @@ class CellRobot:
         """
         motion, self.motion = self.motion, None
         self._pending = None  # an interrupted approach is not an approach
+        self.compute.overlap_from(None)
         if motion is None:
             return 0.0
         dt = self.cell.brake(motion.traj, motion.t, physics=motion.physics)
@@ -375,8 +383,9 @@ class CellRobot:
         if line is None or not self.scene.path_free(line, ignore=ignore):
             return report.fail("approach line blocked")
         # to the pre-grasp and on, straight onto the face, without stopping between
+        # the lift is planned while the arm approaches (for a grasp that holds)
         yield from self._move(report, sol.q_pregrasp, phase="approach",
-                              then=(line, sol.target.frame, "descend"))
+                              then=(line, sol.target.frame, "descend"), decided=True)
         if not report.ok:
             return report
         self._approached = (box_id, sol)
@@ -461,9 +470,9 @@ class CellRobot:
         if lines is None:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
-        for line in lines:
+        for line in lines:  # what follows (the reader or the transfer) is planned meanwhile
             yield from self._drive(report, self._fine(line, frame, "all"), physics=True,
-                                   phase="lift", guard=True)
+                                   phase="lift", guard=True, decided=True)
             if not report.ok:  # it pulls on something: the caller lets it go, backs off
                 report.reason = f"lift blocked ({report.reason})"
                 return report
@@ -620,6 +629,7 @@ class CellRobot:
         self.scene.clear_held()
         self._took = None
         self._approached = None
+        self.compute.overlap_from(None)
         motion, self.motion = self.motion, None
         if motion is not None:
             dt = self.cell.brake(motion.traj, motion.t, physics=True)
@@ -651,8 +661,9 @@ class CellRobot:
         self._unsettled = True  # the case settles while the arm backs out
         if self._insert is not None:
             (line, frame), self._insert = self._insert, None
+            # the next case is chosen and approached from the frame taken as it backs out
             yield from self._drive(report, self._fine(line[::-1], frame, "start"),
-                                   physics=False, phase="retreat")
+                                   physics=False, phase="retreat", decided=True)
         return report
 
     def release(self) -> MotionReport:
