@@ -1,6 +1,6 @@
 """Draw docs/img/cell.png: the default cell with a full pallet, mid-run, from above the rear.
 
-    .venv/bin/python docs/img/cell_picture.py [--seed 1] [--stores 6] [--out docs/img/cell.png]
+    .venv/bin/python docs/img/cell_picture.py [--seed 1] [--stores 5] [--out docs/img/cell.png]
 
 The pallet is ``depal generate --seed S`` (1 m high); the run stores ``--stores`` cases,
 then PyBullet's TinyRenderer (headless) draws the cell from a camera above the rear
@@ -26,7 +26,7 @@ from depal.selection.generator import generate_pallet
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--stores", type=int, default=6)
+    parser.add_argument("--stores", type=int, default=5)
     parser.add_argument("--out", default=str(Path(__file__).with_name("cell.png")))
     args = parser.parse_args()
     config = RunConfig(pallet=generate_pallet(args.seed), seed=args.seed, max_stores=args.stores)
