@@ -195,19 +195,27 @@ class Depalletizer:
             return
         if self.vision.pallet is None:
             return
-        if self.perception is None:
-            return
-        # what the camera must see: every case last seen (what a removal uncovers lies
-        # inside the outline of what stood over it)
-        regions = [box_corners(b) for b in self.perception.boxes]
-        parts = self.cell.arm_parts()
         held = self.robot.knowledge.held
+        parts = self.cell.arm_parts()
         if held is not None:
             parts.append(self.robot.knowledge.held_at(self.robot.tcp_now()).corners())
-        if any(cam.blocks_view(parts, regions) for cam in self.vision.cameras):
+        if self._hides(parts):
             return
         self.perceive(self._world)
         self.robot.compute.in_parallel(self.cell.time)
+
+    def _hides(self, parts: list[np.ndarray]) -> bool:
+        """Whether solids (corner arrays: the arm's links, a held case) stand between a
+        camera and a case last seen (what a removal uncovers lies inside the outline of
+        what stood over it)."""
+        if self.perception is None:
+            return True
+        regions = [box_corners(b) for b in self.perception.boxes]
+        return any(cam.blocks_view(parts, regions) for cam in self.vision.cameras)
+
+    def _out_of_view(self) -> bool:
+        """The arm at home, or where it hides no case last seen."""
+        return self._at_home() or not self._hides(self.cell.arm_parts())
 
     def on_pallet(self, world: World) -> list[Box]:
         """Every perceived case not stored: G's vertices, given up or not (a case given up
@@ -412,13 +420,17 @@ class Depalletizer:
             result = self._select(world)
             if result.selected is not None and self._arm_in_the_way(result.selected):
                 # the arm hides part of the chosen case: look again from out of its way
-                yield from backend.skill(None, robot.home_steps())
+                yield from backend.skill(None, robot.clear_view_steps(self._hides))
                 self.perceive(world)
                 result = self._select(world)
+            stepped_aside = False
             while result.selected is None:
-                if not self._at_home():
+                if not stepped_aside and not self._out_of_view():
                     # the arm may hide cases from the camera: look again from out of its way
-                    yield from backend.skill(None, robot.home_steps())
+                    stepped_aside = True
+                    yield from backend.skill(None, robot.clear_view_steps(self._hides))
+                    if not self._out_of_view():
+                        yield from backend.skill(None, robot.home_steps())
                     self.perceive(world)
                     result = self._select(world)
                     continue

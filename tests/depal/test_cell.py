@@ -217,3 +217,29 @@ def test_a_case_with_a_corner_under_a_trolley_shelf_slides_out_before_it_rises()
     assert top[2] > slid[2] + 0.03  # then up (as far as the trolley beside it lets it)
     assert cell.moved_boxes(exclude=["askew"]) == []
     cell.close()
+
+
+def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
+    from depal.cell.label_reading import box_corners
+
+    cell = _cell(SMALL)
+    robot = CellRobot(cell, speed=1.0, seed=3)
+    look(robot)
+    vision = VisionSystem.for_cell(cell)
+    regions = [box_corners(b) for b in robot.knowledge.pallet.values()]
+
+    def hides(parts: list[np.ndarray]) -> bool:
+        return any(cam.blocks_view(parts, regions) for cam in vision.cameras)
+
+    assert robot.approach("c").ok and robot.back_off().ok  # over the pallet
+    assert hides(cell.arm_parts())
+    q_now, home = cell.arm(), np.asarray(cell.layout.home)
+    q = robot.clear_view_pose(hides)
+    assert q is not None and not hides(robot.scene.arm_parts(q))
+    # sooner reached than home, where the arm used to go (A1 half a turn away)
+    reach = robot.kr60.vmax
+    assert np.max(np.abs(q - q_now) / reach) < 0.6 * np.max(np.abs(home - q_now) / reach)
+    assert robot.clear_view(hides).ok
+    assert not hides(cell.arm_parts())  # the view the cell gets now is whole
+    assert not any(v.by_arm for v in vision.update(cell, robot.knowledge).views.values())
+    assert cell.moved_boxes() == []

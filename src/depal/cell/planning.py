@@ -23,7 +23,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 from depal.cell.kinematics import KR60
 from depal.cell.layout import CellLayout, load_layout
-from depal.cell.scene import build_static, load_robot
+from depal.cell.scene import build_static, link_boxes, load_robot
 from depal.errors import DepalError
 from depal.selection.cases import Box
 
@@ -161,6 +161,15 @@ class CollisionScene:
             ls = c.getLinkState(self.robot, self._held_link, computeForwardKinematics=1)
             pos, orn = c.multiplyTransforms(ls[4], ls[5], *self._held_offset)
             c.resetBasePositionAndOrientation(self._held, pos, orn)
+
+    def arm_parts(self, q: Sequence[float]) -> list[np.ndarray]:
+        """The corners of the arm's link boxes, and of the held case, at ``q``: what the
+        arm would hide from a camera there."""
+        self.set_configuration(q)
+        parts = link_boxes(self.client, self.robot)
+        if self._held is not None:
+            parts += link_boxes(self.client, self._held)
+        return parts
 
     def in_collision(self, q: Sequence[float], ignore: frozenset[int] = frozenset()) -> bool:
         """Whether the arm (or the held case) at ``q`` hits anything not in ``ignore``."""

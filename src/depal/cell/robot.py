@@ -353,6 +353,46 @@ class CellRobot:
     def home_steps(self) -> Steps:
         return self.move_to_steps(self.cell.layout.home)
 
+    VIEW_HEADINGS = (math.pi / 2, -math.pi / 2, 2.2, -2.2)
+    """A1 angles (rad) the arm may turn to, besides its own, to be out of the cameras' way."""
+
+    def clear_view_pose(self, hides: Callable[[list[np.ndarray]], bool]) -> np.ndarray | None:
+        """The configuration soonest reached where the arm hides nothing (``hides``: whether
+        link boxes (and the held case) given as corner arrays stand in a camera's way): the
+        arm raised as at home, the wrist as it is, at its own heading or facing a side; else
+        home. None: none is free."""
+        q = self.cell.arm()
+        self._sync()
+        candidates = []
+        home = np.asarray(self.cell.layout.home, dtype=float)
+        for a1 in (q[0], *self.VIEW_HEADINGS):
+            c = q.copy()  # the wrist as it is, the arm raised as at home
+            c[:3] = (a1, home[1], home[2])
+            candidates.append(c)
+        candidates.append(np.array(self.cell.layout.home, dtype=float))
+        candidates.sort(key=lambda c: float(np.max(np.abs(c - q) / self.kr60.vmax)))
+        for c in candidates:
+            if not self.scene.in_collision(c) and not hides(self.scene.arm_parts(c)):
+                return c
+        return None
+
+    @timed
+    def clear_view_steps(self, hides: Callable[[list[np.ndarray]], bool]) -> Steps:
+        """Out of the cameras' way, to :meth:`clear_view_pose` (home when none is free or
+        the way there is not)."""
+        report = MotionReport(True)
+        q = self.clear_view_pose(hides)
+        if q is not None:
+            yield from self._move(report, q)
+            if report.ok:
+                return report
+            report.ok, report.reason = True, None
+        yield from self._move(report, self.cell.layout.home)
+        return report
+
+    def clear_view(self, hides: Callable[[list[np.ndarray]], bool]) -> MotionReport:
+        return complete(self.clear_view_steps(hides))
+
     def home(self) -> MotionReport:
         return complete(self.home_steps())
 

@@ -150,6 +150,31 @@ class RobotHandle:
     links: dict[str, int]
 
 
+def link_boxes(c: Any, body: int) -> list[np.ndarray]:
+    """The corners (8, 3) of each link's collision box of ``body`` as it stands (its
+    axis-aligned bounding box for a link of another shape): what may hide things from a
+    camera."""
+    parts = []
+    local = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    for link in range(-1, c.getNumJoints(body)):
+        if link < 0:
+            com_pos, com_orn = c.getBasePositionAndOrientation(body)
+        else:
+            com_pos, com_orn = c.getLinkState(body, link, computeForwardKinematics=1)[:2]
+        box = next((sh for sh in c.getCollisionShapeData(body, link) if sh[2] == p.GEOM_BOX),
+                   None)
+        if box is None:
+            lo, hi = c.getAABB(body, link)
+            parts.append(np.array([(x, y, z) for x in (lo[0], hi[0])
+                                   for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]))
+            continue
+        # a collision shape's frame is given relative to the link's centre of mass
+        pos, orn = c.multiplyTransforms(com_pos, com_orn, box[5], box[6])
+        rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        parts.append(np.asarray(pos) + (local * np.asarray(box[3]) / 2) @ rot.T)
+    return parts
+
+
 def load_robot(c: Any, layout: CellLayout, scene: StaticScene) -> RobotHandle:
     """The KR60 on its pedestal: fixed base, self-collision between non-adjacent links."""
     flags = p.URDF_USE_SELF_COLLISION | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT

@@ -23,7 +23,7 @@ from depal.cell.frames import Pose
 from depal.cell.kinematics import TCP_FRAMES
 from depal.cell.layout import CellLayout, Compartment, load_layout
 from depal.cell.planning import BodySpec
-from depal.cell.scene import build_static, load_robot
+from depal.cell.scene import build_static, link_boxes, load_robot
 from depal.cell.timing import Trajectory
 from depal.selection.cases import LABEL_FACES, Box, GraspMode, LabelFace
 from depal.selection.pallet import Pallet
@@ -339,29 +339,9 @@ class Cell:
         return np.array(self._q_cmd)
 
     def arm_parts(self) -> list[np.ndarray]:
-        """The corners (8, 3) of each arm link's collision box (its bounding box for other
-        shapes), from the arm's own model at its joints."""
-        body, c = self.robot.body, self.bc
-        parts = []
-        for link in range(-1, c.getNumJoints(body)):
-            if link < 0:
-                com_pos, com_orn = c.getBasePositionAndOrientation(body)
-            else:
-                com_pos, com_orn = c.getLinkState(body, link, computeForwardKinematics=1)[:2]
-            for shape in c.getCollisionShapeData(body, link):
-                if shape[2] != p.GEOM_BOX:
-                    continue
-                half = np.asarray(shape[3]) / 2
-                pos, orn = c.multiplyTransforms(com_pos, com_orn, shape[5], shape[6])
-                rot = np.array(c.getMatrixFromQuaternion(orn)).reshape(3, 3)
-                local = np.array([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
-                parts.append(np.asarray(pos) + (local * half) @ rot.T)
-                break
-            else:
-                lo, hi = c.getAABB(body, link)
-                parts.append(np.array([(x, y, z) for x in (lo[0], hi[0])
-                                       for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]))
-        return parts
+        """The corners (8, 3) of each arm link's collision box, from the arm's own model at
+        its joints (see :func:`~depal.cell.scene.link_boxes`)."""
+        return link_boxes(self.bc, self.robot.body)
 
     def link_pose(self, link: str) -> Pose:
         """The URDF frame of ``link`` (not its centre of mass)."""
