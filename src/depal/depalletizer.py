@@ -191,12 +191,10 @@ class Depalletizer:
         """A case let go in its compartment: perceive the pallet now, the arm far from it.
         The frame is interpreted while the arm backs out; the next case is chosen from it
         without waiting for another."""
-        if not self.backend.stale or self._world is None or self.backend.dropped is not None:
+        if (not self.backend.stale or self._world is None or self.backend.dropped is not None
+                or self.vision.pallet is None):
             return
-        if self.vision.pallet is None:
-            return
-        held = self.robot.knowledge.held
-        parts = self.cell.arm_parts()
+        parts, held = self.cell.arm_parts(), self.robot.knowledge.held
         if held is not None:
             parts.append(self.robot.knowledge.held_at(self.robot.tcp_now()).corners())
         if self._hides(parts):
@@ -546,7 +544,10 @@ class Depalletizer:
         per = self.perceive(world, tilt_of=(box,))
         seen = {b.id: b for b in per.boxes}
         if box not in seen:
-            self._for_operator(world, box, "dropped in transit out of the camera's view")
+            at = self.robot.dropped_at
+            over = "" if at is None else (f" over {self.cell.layout.under(at[0], at[1])}"
+                                          f" at ({at[0]:.2f}, {at[1]:.2f}, {at[2]:.2f})")
+            self._for_operator(world, box, f"dropped in transit{over}, out of the camera's view")
             return
         where = ", ".join(f"{v:.2f}" for v in seen[box].center)  # where the camera saw it
         tilt = per.views[box].tilt_deg

@@ -243,3 +243,18 @@ def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
     assert not hides(cell.arm_parts())  # the view the cell gets now is whole
     assert not any(v.by_arm for v in vision.update(cell, robot.knowledge).views.values())
     assert cell.moved_boxes() == []
+
+
+def test_a_case_dropped_on_the_way_is_reported_over_what_it_fell() -> None:
+    layout = load_layout()
+    assert layout.under(1.3, 0.0) == "the pallet"
+    assert layout.under(1.05, -1.43) == "trolley4"
+    assert layout.under(-1.55, 0.5) == "shelf1"  # turned a quarter: its width along y
+    assert layout.under(2.5, 2.0) == "the floor"
+    cell = _cell(SMALL)
+    robot = CellRobot(cell, speed=1.0, seed=3)
+    look(robot)
+    assert robot.approach("c").ok and robot.grasp().ok
+    report = robot.transfer("trolley4/2", drop_at=0.97)  # the suction fails nearly there
+    assert report.dropped and robot.dropped_at is not None
+    assert layout.under(*robot.dropped_at[:2]) == "trolley4"

@@ -101,6 +101,23 @@ def test_invalid_queries_say_why(kr60: KR60, scene: CollisionScene) -> None:
     assert planner.plan(beyond, scene.home).reason == "start outside the joint limits"
 
 
+def test_a_wrist_past_the_planning_bounds_plans_its_way_back(kr60: KR60,
+                                                             scene: CollisionScene) -> None:
+    lower, upper = kr60.lower.copy(), kr60.upper.copy()
+    lower[5], upper[5] = -1.5 * np.pi, 1.5 * np.pi  # plans keep A6 within ±270°
+    planner = JointPlanner(scene, lower, upper, PlannerSettings(time_limit=0.5),
+                           limits=(kr60.lower, kr60.upper))
+    past = scene.home.copy()
+    past[5] = np.radians(294.0)  # where a straight lift left it: within A6's ±350°
+    back = planner.plan(past, scene.home)
+    assert back.ok and np.allclose(back.path[0], past)
+    # a goal there is still refused: plans go within the bounds
+    assert planner.plan(scene.home, past).reason == "goal outside the joint limits"
+    beyond = scene.home.copy()
+    beyond[5] = np.radians(355.0)  # past the joint's own range
+    assert planner.plan(beyond, scene.home).reason == "start outside the joint limits"
+
+
 def test_margin_and_held_case(kr60: KR60) -> None:
     sc = planning_scene(robot=kr60)  # obstacles 5 mm larger: the planning clearance
     exact = planning_scene(robot=kr60, margin=0.0)

@@ -65,8 +65,6 @@ class ComputeClock:
         self.plan_total = 0.0
         self.perceive_total = 0.0
         """Simulated seconds waited so far (on the critical path)."""
-        self.hidden_s = 0.0
-        """Simulated seconds of planning done while the arm moved (off the critical path)."""
         for w in watched:
             self.watch(w)
 
@@ -122,7 +120,6 @@ class ComputeClock:
             self._plan_mark, self._perceive_mark = self._work()
             self._busy_until = done
             self._since = None
-            self.hidden_s += max(0.0, plan_w - owed.plan_s) if not perc_w else 0.0
         self.plan_total += owed.plan_s
         self.perceive_total += owed.perceive_s
         return owed

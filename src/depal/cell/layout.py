@@ -7,6 +7,7 @@ and geometry: no simulator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -246,6 +247,20 @@ class CellLayout(_Spec):
                 if comp.id not in skip:
                     out[comp.id] = comp
         return out
+
+    def under(self, x: float, y: float) -> str:
+        """What stands under a point of the floor plan: a storage unit's id, ``the
+        pallet`` or ``the floor`` (where a case let go there falls)."""
+        for unit in self.storage:
+            c, s = math.cos(unit.yaw), math.sin(unit.yaw)
+            dx, dy = x - unit.center[0], y - unit.center[1]
+            u, v = c * dx + s * dy, -s * dx + c * dy
+            if abs(u) <= unit.size[0] / 2 and abs(v) <= unit.size[1] / 2:
+                return unit.id
+        (px, py, _), (sx, sy, _) = self.pallet.center, self.pallet.size
+        if abs(x - px) <= sx / 2 and abs(y - py) <= sy / 2:
+            return "the pallet"
+        return "the floor"
 
     def unit_of(self, location: str) -> StorageSpec:
         """The trolley or shelf a compartment belongs to (a trolley is exchanged whole)."""

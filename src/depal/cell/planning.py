@@ -333,10 +333,14 @@ class JointPlanner:
         lower: Sequence[float],
         upper: Sequence[float],
         settings: PlannerSettings | None = None,
+        limits: tuple[Sequence[float], Sequence[float]] | None = None,
     ) -> None:
         self.scene = scene
         self.lower = np.asarray(lower, dtype=float)
         self.upper = np.asarray(upper, dtype=float)
+        lo, hi = limits if limits is not None else (lower, upper)
+        self.limits = (np.asarray(lo, dtype=float), np.asarray(hi, dtype=float))
+        """The joints' own ranges (``lower``/``upper`` may be narrower: where plans go)."""
         self.settings = settings or PlannerSettings()
         self.searches = 0
         """RRTConnect searches run so far (a direct move needs none)."""
@@ -359,13 +363,19 @@ class JointPlanner:
         scene = self.scene
         qa, qb = np.asarray(q_start, dtype=float), np.asarray(q_goal, dtype=float)
         empty = np.zeros((0, len(qa)))
+        # where the arm stands it may be (a straight move can take a wrist joint past the
+        # planning bounds, within the joint's own range): plans may start from there
+        hard_lo, hard_hi = self.limits
+        inside = np.clip(qa, hard_lo, hard_hi)
+        lower, upper = np.minimum(self.lower, inside), np.maximum(self.upper, inside)
         for name, q in (("start", qa), ("goal", qb)):
-            if np.any(q < self.lower - 1e-9) or np.any(q > self.upper + 1e-9):
+            bound_lo, bound_hi = (hard_lo, hard_hi) if name == "start" else (lower, upper)
+            if np.any(q < bound_lo - 1e-9) or np.any(q > bound_hi + 1e-9):
                 return MotionPlan(False, empty, reason=f"{name} outside the joint limits")
             if scene.in_collision(q, ignore):
                 return MotionPlan(False, empty, reason=f"{name} in collision")
         # within the tolerance above, but OMPL's own bounds check has none
-        qa, qb = np.clip(qa, self.lower, self.upper), np.clip(qb, self.lower, self.upper)
+        qa, qb = np.clip(qa, lower, upper), np.clip(qb, lower, upper)
         checks0 = scene.checks
         if scene.motion_free(qa, qb, step=s.resolution, ignore=ignore):
             # the direct move is free: no search needed (and no detour from a random tree)
@@ -382,8 +392,8 @@ class JointPlanner:
         space = ob.RealVectorStateSpace(n)
         bounds = ob.RealVectorBounds(n)
         for i in range(n):
-            bounds.setLow(i, float(self.lower[i]))
-            bounds.setHigh(i, float(self.upper[i]))
+            bounds.setLow(i, float(lower[i]))
+            bounds.setHigh(i, float(upper[i]))
         space.setBounds(bounds)
         ss = og.SimpleSetup(space)
 

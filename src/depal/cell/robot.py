@@ -102,7 +102,8 @@ class CellRobot:
         lower, upper = self.kr60.lower.copy(), self.kr60.upper.copy()
         for i in (3, 5):  # IK folds A4/A6 into ±π; leave room for straight moves around it
             lower[i], upper[i] = max(lower[i], -1.5 * math.pi), min(upper[i], 1.5 * math.pi)
-        self.planner = JointPlanner(self.scene, lower, upper, settings)
+        self.planner = JointPlanner(self.scene, lower, upper, settings,
+                                    limits=(self.kr60.lower, self.kr60.upper))
         self.grasps = KR60GraspCheck(self.kr60, self.scene, seed=seed)
         self.knowledge = Knowledge()
         self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, self.knowledge,
@@ -135,6 +136,8 @@ class CellRobot:
         """The last straight move driven (joint polyline): the way back out of a collision."""
         self.escapes = 0
         """How often the arm had to escape from a collision."""
+        self.dropped_at: np.ndarray | None = None
+        """Where the held case was (its centre, as the encoders put it) when it last fell."""
 
     def _next_seed(self) -> int:
         self.queries += 1
@@ -368,6 +371,9 @@ class CellRobot:
         for a1 in (q[0], *self.VIEW_HEADINGS):
             c = q.copy()  # the wrist as it is, the arm raised as at home
             c[:3] = (a1, home[1], home[2])
+            for i in (3, 5):  # a wrist past the planning bounds turns a full turn back
+                lo, hi = self.planner.lower[i], self.planner.upper[i]
+                c[i] += 2 * math.pi * (float(c[i] < lo) - float(c[i] > hi))
             candidates.append(c)
         candidates.append(np.array(self.cell.layout.home, dtype=float))
         candidates.sort(key=lambda c: float(np.max(np.abs(c - q) / self.kr60.vmax)))
@@ -426,12 +432,39 @@ class CellRobot:
         # the lift is planned while the arm approaches (for a grasp that holds)
         yield from self._move(report, sol.q_pregrasp, phase="approach",
                               then=(line, sol.target.frame, "descend"), decided=True)
+        # no way found from where the arm stands (a corner the planner does not get out
+        # of): from 10–30 cm higher, straight up; else from home, where approaches start
+        for first in ("rise", "home"):
+            if report.ok or not (report.reason or "").startswith("no motion: no path"):
+                break
+            report = MotionReport(True)
+            if first == "rise":
+                if (rise := self._rise()) is None:
+                    report.fail("no motion: no path (and no way straight up)")
+                    continue
+                yield from self._drive(report, self._fine(rise, "tcp_vertical", "start"),
+                                       physics=False, phase="approach")
+            else:
+                yield from self._move(report, self.cell.layout.home, phase="approach")
+            if report.ok:
+                yield from self._move(report, sol.q_pregrasp, phase="approach",
+                                      then=(line, sol.target.frame, "descend"), decided=True)
         if not report.ok:
             return report
         self._approached = (box_id, sol)
         self._last_line = line
         self._pending = (box_id, sol)
         return report
+
+    def _rise(self) -> np.ndarray | None:
+        """A free straight move of the pad 10, 20 or 30 cm up, or None."""
+        q = self.cell.arm()
+        tcp = self.kr60.fk(q, "tcp_vertical")
+        for r in (0.1, 0.2, 0.3):
+            line = self.kr60.cartesian_path(q, "tcp_vertical", tcp.translated((0.0, 0.0, r)))
+            if line is not None and self.scene.path_free(line):
+                return line
+        return None
 
     def approach(self, box_id: str, mode: GraspMode | str | None = None) -> MotionReport:
         return complete(self.approach_steps(box_id, mode))
@@ -664,6 +697,8 @@ class CellRobot:
 
     def _drop(self, report: MotionReport) -> Iterator[float]:
         """The suction fails: the case falls from where it is, the arm brakes, all settles."""
+        if (held := self.knowledge.held) is not None:
+            self.dropped_at = self.knowledge.held_at(self._tcp(held.mode)).pose.translation
         suction.release(self.cell)
         self.knowledge.let_go()
         self.scene.clear_held()
