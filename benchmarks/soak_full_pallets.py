@@ -31,13 +31,7 @@ if TYPE_CHECKING:
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-
-def _seeds(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out += list(range(int(lo), int(hi or lo) + 1))
-    return out
+from bench_full_pallets import _seeds  # noqa: E402  (the same --seeds syntax)
 
 
 def _accounting(summary: RunSummary, ids: set[str], stored_rows: list[dict[str, Any]],
