@@ -301,7 +301,8 @@ class CellRobot:
             yield from self._drop(report)
             report.reason = f"slipped: {slip[1]:.0f} N on a pad holding {slip[2]:.0f} N"
             return
-        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase)
+        yield from self._drive(report, traj, physics=False, stop_at=stop_at, phase=phase,
+                               decided=decided)
 
     def _escape(self, report: MotionReport, ignore: frozenset[int] = frozenset()
                 ) -> Iterator[float]:
@@ -434,14 +435,16 @@ class CellRobot:
                               then=(line, sol.target.frame, "descend"), decided=True)
         # no way found from where the arm stands (a corner the planner does not get out
         # of): from 10–30 cm higher, straight up; else from home, where approaches start
-        for first in ("rise", "home"):
-            if report.ok or not (report.reason or "").startswith("no motion: no path"):
+        def stuck(r: MotionReport) -> bool:
+            return not r.ok and (r.reason or "").startswith("no motion: no path")
+
+        for way_out in ("rise", "home"):
+            if not stuck(report):
                 break
+            if way_out == "rise" and (rise := self._rise()) is None:
+                continue
             report = MotionReport(True)
-            if first == "rise":
-                if (rise := self._rise()) is None:
-                    report.fail("no motion: no path (and no way straight up)")
-                    continue
+            if way_out == "rise":
                 yield from self._drive(report, self._fine(rise, "tcp_vertical", "start"),
                                        physics=False, phase="approach")
             else:
