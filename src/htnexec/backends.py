@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Backend", "Context", "Host", "PrimitiveSpec", "load_backend", "primitive", "resolve_backends",
+    "signature_problem",
 ]
 
 ENTRY_POINT_GROUP = "htnexec.backends"
@@ -184,6 +185,7 @@ class Backend:
             spec.name, spec.fn, spec.resources, spec.retries, spec.preemptible,
             spec.on_cancel, self.label, PrimitiveSpec.kind_of(spec.fn),
         )
+        _check_signature(spec, self.label)
         self.primitives[spec.name] = spec
 
     def _gather(self, src: Any) -> None:
@@ -210,9 +212,9 @@ class Backend:
                 continue
             meta = getattr(value, "__htnexec_primitive__", None)
             if meta is not None and meta.name not in self.primitives:
-                self.primitives[meta.name] = PrimitiveSpec(
-                    meta.name, value, *(_rest(meta)[1:5]), self.label, meta.kind
-                )
+                spec = PrimitiveSpec(meta.name, value, *(_rest(meta)[1:5]), self.label, meta.kind)
+                _check_signature(spec, self.label)
+                self.primitives[meta.name] = spec
         sense = getattr(src, "sense", None)
         if callable(sense):
             self.sensor = sense
@@ -225,6 +227,37 @@ class Backend:
                 "a module or object with @htnexec.primitive functions or a 'primitives' "
                 "attribute, or a 'sense' method"
             )
+
+
+def _where(fn: Callable[..., Any]) -> str:
+    code = getattr(inspect.unwrap(fn), "__code__", None)
+    return f" ({code.co_filename}:{code.co_firstlineno})" if code is not None else ""
+
+
+def signature_problem(spec: PrimitiveSpec, error: BaseException | None = None) -> str:
+    """What is wrong with a primitive that cannot be called as ``fn(ctx)``, and the fix."""
+    fname = getattr(spec.fn, "__name__", None) or spec.name
+    try:
+        shown = f"{fname}{inspect.signature(spec.fn)}"
+    except (TypeError, ValueError):
+        shown = fname
+    said = f": {error}" if error is not None else ""
+    return (
+        f"primitive {spec.name!r}{_where(spec.fn)} is {shown}, which cannot be "
+        f"called with the context alone{said}; a primitive takes one argument, "
+        f"def {spec.name}(ctx): ..., and reads the task's arguments from ctx.args"
+    )
+
+
+def _check_signature(spec: PrimitiveSpec, backend: str) -> None:
+    try:
+        sig = inspect.signature(spec.fn)
+    except (TypeError, ValueError):
+        return  # not introspectable (a builtin): a wrong call is caught when it happens
+    try:
+        sig.bind(None)
+    except TypeError:
+        raise BackendError(f"backend {backend}: {signature_problem(spec)}") from None
 
 
 def _rest(meta: PrimitiveSpec) -> tuple[Any, ...]:
@@ -261,8 +294,27 @@ def load_backend(spec: str) -> Backend:
                 f"backend {spec!r}: module {module_name!r} has no attribute {part!r}"
             ) from None
     if inspect.isclass(obj):
-        obj = obj()
+        obj = _build(spec, obj)
     return Backend(spec, obj)
+
+
+def _build(spec: str, cls: type) -> Any:
+    """An instance of a backend class named on its own, which must need no arguments."""
+    try:
+        return cls()
+    except TypeError as e:
+        if not e.__traceback__ or e.__traceback__.tb_next is not None:
+            raise BackendError(
+                f"backend {spec!r}: {cls.__name__}() raised TypeError: {e}"
+            ) from None
+        raise BackendError(
+            f"backend {spec!r}: {cls.__name__} needs arguments, and a backend named on the "
+            f"command line is built with none ({e}); name an object, a module, or a function "
+            f"or class that needs no arguments and returns the backend"
+        ) from None
+    except Exception as e:
+        raise BackendError(f"backend {spec!r}: building {cls.__name__}() raised "
+                           f"{type(e).__name__}: {e}") from None
 
 
 def installed_backends() -> dict[str, Any]:
@@ -279,7 +331,7 @@ def _entry_point(name: str) -> Any:
         obj = ep.load()
     except Exception as e:
         raise BackendError(f"plugin backend {name!r} ({ep.value}) failed to load: {e}") from None
-    return obj() if inspect.isclass(obj) else obj
+    return _build(f"{name} ({ep.value})", obj) if inspect.isclass(obj) else obj
 
 
 def resolve_backends(backends: Iterable[Any]) -> list[Backend]:

@@ -16,10 +16,14 @@ import sys
 from collections.abc import Sequence
 from typing import Any, TextIO
 
+from . import __version__
 from .errors import HtnError, SchemaError
 from .output import console, write_json, write_text
 
 __all__ = ["main"]
+
+SIM_MAX_TICKS = 100_000
+"""A simulated run's default tick limit: a primitive that yields for ever ends there."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,37 +31,56 @@ def _parser() -> argparse.ArgumentParser:
         prog="htnexec",
         description="Check, show, run and replay tasks written in the schema language.",
     )
+    p.add_argument("--version", action="version", version=f"htnexec {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     c = sub.add_parser("check", help="parse and lint .schema files")
-    c.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
+    c.add_argument("paths", nargs="+", metavar="FILE_OR_DIR",
+                   help=".schema files, or folders searched for them")
     c.add_argument("--strict", action="store_true", help="warnings fail the check too")
     c.add_argument("--json", action="store_true", help="diagnostics as JSON")
 
     s = sub.add_parser("show", help="the grounded tree of a task and each node's state")
-    s.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
+    s.add_argument("paths", nargs="+", metavar="FILE_OR_DIR",
+                   help=".schema files, or folders searched for them")
     s.add_argument("--task", required=True, help='the task to ground, e.g. "store(b1)"')
-    s.add_argument("--world", metavar="WORLD.json", help="entity → attribute → value")
+    s.add_argument("--world", metavar="WORLD.json",
+                   help="the world the states are evaluated in: entity → attribute → value")
     s.add_argument("--format", default="text",
-                   choices=["text", "json", "dot", "mermaid", "svg", "png"])
+                   choices=["text", "json", "dot", "mermaid", "svg", "png"],
+                   help="text (coloured on a terminal), json, Graphviz dot, mermaid, or "
+                        "svg/png drawn by Graphviz (needs --out); default text")
     s.add_argument("--out", metavar="FILE", help="write there instead of standard output")
 
     r = sub.add_parser("run", help="run tasks until accomplished or failed")
-    r.add_argument("paths", nargs="+", metavar="FILE_OR_DIR")
-    r.add_argument("--task", action="append", required=True, help="repeat for several tasks")
+    r.add_argument("paths", nargs="+", metavar="FILE_OR_DIR",
+                   help=".schema files, or folders searched for them")
+    r.add_argument("--task", action="append", required=True,
+                   help='a task to allocate, e.g. "store(b1)"; repeat for several tasks')
     r.add_argument("--backend", action="append", default=[],
-                   help="MODULE:OBJECT, or an installed plugin name (e.g. loopback)")
-    r.add_argument("--world", metavar="WORLD.json")
-    r.add_argument("--max-ticks", type=int, default=100_000)
+                   help="MODULE:OBJECT (MODULE importable from the current folder, which "
+                        "is searched first), or an installed plugin name (e.g. loopback); "
+                        "repeat for several, searched in order")
+    r.add_argument("--world", metavar="WORLD.json",
+                   help="the initial world: entity → attribute → value")
+    r.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                   help="stop after this many seconds of the run's clock")
+    r.add_argument("--max-ticks", type=int, default=None, metavar="N",
+                   help="stop after N ticks (default: none on the wall clock, "
+                        f"{SIM_MAX_TICKS:,} on a simulated one)")
+    r.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                   help="wall clock: ticks per second while a primitive asks for the next "
+                        "tick (a bare yield); idle runs sleep (default 100)")
     r.add_argument("--log", metavar="EVENTS.jsonl", help="write every event, one JSON per line")
     r.add_argument("--live", action="store_true", help="draw the trees live in the terminal")
     r.add_argument("--clock", choices=["wall", "sim"], default=None,
                    help="time source (default: the backend's clock, else the wall)")
-    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--seed", type=int, default=0,
+                   help="seed of ctx.random, for reproducible runs (default 0)")
     _view_options(r)
 
     rp = sub.add_parser("replay", help="play an event log back")
-    rp.add_argument("log", metavar="EVENTS.jsonl")
+    rp.add_argument("log", metavar="EVENTS.jsonl", help="an event log written by --log")
     rp.add_argument("--speed", type=float, default=None, metavar="X",
                     help="times the logged clock; 0: as fast as possible "
                          "(default: 1 on a terminal, 0 off one)")
@@ -216,8 +239,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print("htnexec: error: give at least one --backend MODULE:OBJECT (or 'loopback')",
               file=sys.stderr)
         return 2
+    if not args.rate > 0:
+        print(f"htnexec: error: --rate must be a positive number of ticks per second, "
+              f"not {args.rate}", file=sys.stderr)
+        return 2
     clock = {"sim": SimClock, "wall": WallClock}[args.clock]() if args.clock else None
-    ex = Executive(repo, backends=args.backend, world=world, clock=clock, seed=args.seed)
+    ex = Executive(repo, backends=args.backend, world=world, clock=clock, seed=args.seed,
+                   rate=args.rate)
+    max_ticks = args.max_ticks
+    if max_ticks is None and ex.clock.simulated and args.timeout is None:
+        max_ticks = SIM_MAX_TICKS
+    limits = {"max_ticks": max_ticks, "timeout": args.timeout}
     log: TextIO | None = None
     if args.log:
         try:
@@ -237,12 +269,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             # log the executive builds every event anyway: the view may as well read them.
             watch = "events" if args.log else "auto"
             with LiveView(ex, watch=watch, **_view_kwargs(args)):
-                result = ex.run(max_ticks=args.max_ticks)
+                result = ex.run(**limits)
         else:
             from .lines import LinePrinter
 
             ex.subscribe(LinePrinter(sys.stdout))
-            result = ex.run(max_ticks=args.max_ticks)
+            result = ex.run(**limits)
     finally:
         ex.close()  # its "closed" deallocations still go to the log
         if log is not None:
@@ -250,8 +282,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for t in trees:
         print(f"{t.task}: {t.status}")
     if result.stalled:
-        print(f"stalled after {result.ticks} ticks: nothing can run and nothing changes",
-              file=sys.stderr)
+        print(f"stalled after {result.ticks} ticks: nothing can run and nothing changes; "
+              "what holds each task:", file=sys.stderr)
+        for b in result.blocked:
+            for line in b.lines():
+                print(f"  {line}", file=sys.stderr)
+    elif result.timed_out:
+        print(f"stopped at the --timeout of {args.timeout:g} s with "
+              f"{len(result.remaining)} task(s) unfinished", file=sys.stderr)
     elif result.remaining:
         print(f"stopped after {result.ticks} ticks (--max-ticks) with "
               f"{len(result.remaining)} task(s) unfinished", file=sys.stderr)

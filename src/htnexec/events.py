@@ -15,7 +15,7 @@ from typing import Any
 __all__ = ["Event", "EventKind", "EventRecorder"]
 
 
-class EventKind(enum.Enum):
+class EventKind(enum.StrEnum):
     ALLOCATED = "allocated"
     """A task was allocated: a new tree is live."""
     STATE = "state"
@@ -42,9 +42,9 @@ class EventKind(enum.Enum):
     """A tree can no longer progress: a node failed and nothing else can run."""
     WORLD = "world"
     """World values changed (``data.changes``: [[entity, attr, old, new], ...])."""
-
-    def __str__(self) -> str:
-        return self.value
+    SENSOR_FAILED = "sensor_failed"
+    """A sensor raised (``reason``; ``data``: sensor, failures in a row, retry_in seconds,
+    traceback); it is called again after the back-off and the run goes on."""
 
 
 @dataclass(slots=True)

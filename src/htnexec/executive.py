@@ -2,7 +2,8 @@
 
 One :meth:`Executive.tick` does, in order:
 
-1. read the sensors (backends that write the world on their own);
+1. read the sensors (backends that write the world on their own; a sensor that
+   raises is an event and is called again after a back-off);
 2. evaluate: re-evaluate only the conditions that read a changed world key,
    propagate state changes down the affected subtrees, grow lazy nodes that
    turned enabled, pre-empt running primitives whose node is no longer enabled,
@@ -13,29 +14,59 @@ One :meth:`Executive.tick` does, in order:
 
 Nothing here scans every node: a tick with nothing changed and nothing running
 does a handful of dictionary checks, whatever the number of live nodes.
+
+Between ticks, :meth:`Executive.run` waits for the next thing that can change
+anything: on a simulated clock it jumps there; on the wall clock it sleeps until a
+world write (from any thread), a primitive's wake time, an async primitive's
+completion or the run's timeout, whichever comes first.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import inspect
 import itertools
+import logging
 import random
+import threading
+import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from .backends import Backend, Context, PrimitiveSpec, resolve_backends
+from .backends import Backend, Context, PrimitiveSpec, resolve_backends, signature_problem
 from .clock import Clock, WallClock
 from .errors import BackendError
 from .events import Event, EventKind
 from .repository import Repository
+from .stall import Blocker, blockers
 from .tree import ACCOMPLISHED, DISABLED, ENABLED, FAILED, RUNNING, WAITING, Node, NodeState, Tree
 from .world import _UNSET, World
 
 __all__ = ["Executive", "RunResult"]
 
 Subscriber = Callable[[Event], Any]
+
+log = logging.getLogger("htnexec")
+
+SENSOR_BACKOFF = 0.05
+"""Seconds before a sensor that raised is called again; doubled per failure in a row."""
+SENSOR_BACKOFF_MAX = 5.0
+
+
+def error_text(e: BaseException) -> str:
+    """``Type: message``, even for an exception whose ``__str__`` raises."""
+    try:
+        return f"{type(e).__name__}: {e}"
+    except Exception:
+        return f"{type(e).__name__} (its message could not be shown)"
+
+
+def _called_wrong(e: TypeError) -> bool:
+    """Whether a TypeError came from the call itself (wrong signature), not from its body."""
+    tb = e.__traceback__
+    return tb is not None and tb.tb_next is None
 
 
 class Job:
@@ -64,10 +95,28 @@ class RunResult:
     failed: list[str] = field(default_factory=list)
     remaining: list[str] = field(default_factory=list)
     stalled: bool = False
+    """Nothing could run and nothing could change: ``blocked`` says what waits for what."""
+    timed_out: bool = False
+    """The run's ``timeout`` came first."""
+    blocked: list[Blocker] = field(default_factory=list)
+    """For a stalled run, per remaining tree: its deepest enabled nodes and what holds them."""
 
     @property
     def ok(self) -> bool:
         return not self.failed and not self.remaining
+
+    @property
+    def reason(self) -> str:
+        """Why the run ended: ``done``, ``stalled``, ``timeout`` or ``stopped``.
+
+        ``stopped`` covers ``max_ticks`` and ``until()``; ``done`` means no tree is
+        left, accomplished or failed (``ok`` tells which).
+        """
+        if self.stalled:
+            return "stalled"
+        if self.timed_out:
+            return "timeout"
+        return "stopped" if self.remaining else "done"
 
 
 def _key(n: Node) -> tuple[int, tuple[int, ...]]:
@@ -94,7 +143,10 @@ class Executive:
         seed: int | None = 0,
         retries: int = 2,
         keep_finished: int | None = 1000,
+        rate: float = 100.0,
     ) -> None:
+        if not rate > 0:
+            raise ValueError(f"rate must be a positive number of ticks per second, not {rate!r}")
         self.repo = repo
         self.world = world if world is not None else World()
         self.backends: list[Backend] = resolve_backends(backends)
@@ -103,10 +155,17 @@ class Executive:
             for name, spec in b.primitives.items():
                 self.primitives.setdefault(name, spec)
         self.sensors = [b.sensor for b in self.backends if b.sensor is not None]
+        self._sensor_labels = [b.label for b in self.backends if b.sensor is not None]
+        self._sensor_fails: dict[int, int] = {}  # sensor index → failures in a row
+        self._sensor_hold: dict[int, float] = {}  # sensor index → not called before
         if clock is None:
             clock = next((b.clock for b in self.backends if b.clock is not None), None)
         self.clock: Clock = clock if clock is not None else WallClock()
         self.random = random.Random(seed)
+        self.rate = float(rate)
+        """Ticks per second on the wall clock when a primitive asks for "the next tick"."""
+        self._period = 1.0 / self.rate
+        self._wakeup = threading.Event()
         self.default_retries = retries
         self.ticks = 0
         self.trees: dict[int, Tree] = {}
@@ -251,12 +310,7 @@ class Executive:
         """Evaluate, dispatch and step once (see the module docstring)."""
         self.ticks += 1
         if self.sensors:
-            wake: float | None = None
-            for sense in self.sensors:
-                t = sense(self)
-                if isinstance(t, int | float) and not isinstance(t, bool):
-                    wake = t if wake is None else min(wake, t)
-            self._sensor_wake = wake
+            self._sense()
         self._evaluate()
         if self._ready or self._released:
             self._dispatch()
@@ -267,6 +321,43 @@ class Executive:
         step = getattr(self.clock, "step", 0.0)
         if step:
             self.clock.advance(step)
+
+    def _sense(self) -> None:
+        wake: float | None = None
+        hold = self._sensor_hold
+        for i, sense in enumerate(self.sensors):
+            if hold:
+                until = hold.get(i)
+                if until is not None:
+                    if self.clock.now() < until:
+                        wake = until if wake is None else min(wake, until)
+                        continue
+                    del hold[i]
+            try:
+                t = sense(self)
+            except Exception as e:  # a sensor's fault is news, not the end of the run
+                until = self._sensor_failed(i, e)
+                wake = until if wake is None else min(wake, until)
+                continue
+            if self._sensor_fails:
+                self._sensor_fails.pop(i, None)
+            if isinstance(t, int | float) and not isinstance(t, bool):
+                wake = t if wake is None else min(wake, t)
+        self._sensor_wake = wake
+
+    def _sensor_failed(self, i: int, e: Exception) -> float:
+        fails = self._sensor_fails[i] = self._sensor_fails.get(i, 0) + 1
+        delay = min(SENSOR_BACKOFF * 2 ** (fails - 1), SENSOR_BACKOFF_MAX)
+        until = self._sensor_hold[i] = self.clock.now() + delay
+        label = self._sensor_labels[i]
+        text = error_text(e)
+        log.warning("sensor %s failed (%s); called again in %.2f s", label, text, delay)
+        if self._subs:
+            tb = "".join(traceback.format_exception(type(e), e, e.__traceback__))
+            self._emit(EventKind.SENSOR_FAILED, reason=text,
+                       data={"sensor": label, "failures": fails, "retry_in": delay,
+                             "traceback": tb})
+        return until
 
     def reevaluate(self) -> None:
         """Re-evaluate every condition of every live node (normally never needed).
@@ -455,7 +546,7 @@ class Executive:
         n.attempts += 1
         spec: PrimitiveSpec = n.prim
         limit = spec.retries if spec.retries is not None else self.default_retries
-        if n.attempts > limit:
+        if n.attempts > limit or outcome == "definition":
             n.failed = True
             n.reason = n.reason or f"{n.post_text} still false after {n.attempts} attempt(s)"
             self._ready.pop(n, None)
@@ -561,8 +652,14 @@ class Executive:
                        data={"attempt": ctx.attempt, "resources": list(spec.resources)})
         try:
             result = spec.fn(ctx)
+        except TypeError as e:
+            if _called_wrong(e):  # the code is wrong, not the world: no retry
+                self._end(job, "definition", signature_problem(spec, e))
+            else:
+                self._end(job, "error", error_text(e))
+            return
         except Exception as e:  # a primitive's exception fails its node, not the executive
-            self._end(job, "error", f"{type(e).__name__}: {e}")
+            self._end(job, "error", error_text(e))
             return
         if inspect.isgenerator(result):
             job.gen = result
@@ -590,10 +687,10 @@ class Executive:
             self._finish_value(job, stop.value)
             return
         except Exception as e:
-            self._end(job, "error", f"{type(e).__name__}: {e}")
+            self._end(job, "error", error_text(e))
             return
-        if y is None:
-            job.wake = 0.0
+        if y is None:  # the next tick: at once in a simulation, at `rate` on the wall
+            job.wake = 0.0 if self.clock.simulated else self.clock.now() + self._period
         elif isinstance(y, int | float) and not isinstance(y, bool) and y >= 0:
             job.wake = self.clock.now() + y
         else:
@@ -628,7 +725,7 @@ class Executive:
                     self._end(job, "error", "coroutine was cancelled")
                 elif task.exception() is not None:
                     e = task.exception()
-                    self._end(job, "error", f"{type(e).__name__}: {e}")
+                    self._end(job, "error", error_text(e))
                 else:
                     self._finish_value(job, task.result())
 
@@ -662,7 +759,7 @@ class Executive:
             try:
                 job.gen.close()
             except Exception as e:
-                problem = f"{type(e).__name__}: {e}"
+                problem = error_text(e)
         if job.task is not None and not job.task.done():
             job.task.cancel()
             loop = self._event_loop()
@@ -673,7 +770,7 @@ class Executive:
             try:
                 hook(job.ctx)
             except Exception as e:
-                problem = f"cancel hook raised {type(e).__name__}: {e}"
+                problem = f"cancel hook raised {error_text(e)}"
         for r in job.spec.resources:
             if self._holders.get(r) is n:
                 del self._holders[r]
@@ -699,51 +796,83 @@ class Executive:
         )
 
     def run(
-        self, max_ticks: int | None = None, until: Callable[[], bool] | None = None
+        self,
+        max_ticks: int | None = None,
+        until: Callable[[], bool] | None = None,
+        timeout: float | None = None,
+        wait_for_world: bool = False,
     ) -> RunResult:
-        """Tick until every tree is accomplished or failed (or ``until()``, or ``max_ticks``).
+        """Tick until every tree is accomplished or failed, or the run is stopped.
 
-        With a simulated clock, idle stretches (every primitive waiting for a future
-        moment) are skipped by jumping the clock; on the wall clock they are slept.
+        Stopped by ``until()`` turning true, ``max_ticks`` ticks, ``timeout`` seconds of
+        the executive's clock, or a stall (nothing running, nothing scheduled, nothing
+        that could change the world). Between ticks it waits for the next moment that
+        can change anything: a simulated clock jumps there; on the wall clock the
+        thread sleeps and wakes at once on a world write from any thread, a
+        primitive's wake time (``yield SECONDS``; a bare ``yield`` is the next tick, at
+        ``rate``), an async primitive's completion, a sensor's wake time (a sensor
+        that gives none is polled at ``rate``) or the timeout. With
+        ``wait_for_world`` a wall-clock run that would stall sleeps instead until
+        another thread writes the world (or the timeout).
         """
+        clock = self.clock
+        wall = not clock.simulated
         start_ticks = self.ticks
+        deadline = None if timeout is None else clock.now() + max(0.0, float(timeout))
         outer_sink = self._run_sink
         finished: list[Tree] = []
         self._run_sink = finished
-        stalled = False
+        stalled = timed_out = False
         try:
             while self.trees and (max_ticks is None or self.ticks - start_ticks < max_ticks):
                 if until is not None and until():
+                    break
+                if deadline is not None and clock.now() >= deadline:
+                    timed_out = True
                     break
                 self.tick()
                 if self.busy or not self.trees:
                     continue
                 wake = self._next_wake()
+                has_async = any(j.task is not None for j in self._jobs.values())
+                if wall:
+                    if (self.sensors and self._sensor_wake is None) or until is not None:
+                        poll = clock.now() + self._period  # they may bring news: poll them
+                        wake = poll if wake is None else min(wake, poll)
+                    if wake is None and not has_async and not wait_for_world:
+                        stalled = True  # nothing can change unless someone else writes
+                        break
+                    if deadline is not None:
+                        wake = deadline if wake is None else min(wake, deadline)
+                    self._sleep(wake)
+                    continue
                 if wake is None:
-                    if any(j.task is not None for j in self._jobs.values()):
+                    if has_async:
                         self._await_async()
-                        continue
-                    if self.sensors and not self.clock.simulated:
-                        self.clock.advance(0.01)  # a sensor may bring news: poll, don't spin
                         continue
                     # In simulation nothing can change without time passing, and nobody
                     # asked for time to pass (a sensor that wants to be polled returns a wake).
                     stalled = True
                     break
-                now = self.clock.now()
+                if deadline is not None and wake > deadline:
+                    wake = deadline
+                now = clock.now()
                 if wake > now:
-                    self.clock.advance(wake - now)
+                    clock.advance(wake - now)
         finally:
             self._run_sink = outer_sink
         if outer_sink is not None:
             outer_sink.extend(finished)
         return RunResult(
             ticks=self.ticks - start_ticks,
-            time=self.clock.now(),
+            time=clock.now(),
             accomplished=[t.task for t in finished if t.status == "accomplished"],
             failed=[t.task for t in finished if t.status == "failed"],
             remaining=[t.task for t in self.trees.values()],
             stalled=stalled,
+            timed_out=timed_out,
+            blocked=[b for t in self.trees.values() for b in blockers(t, self.world)]
+            if stalled else [],
         )
 
     def _next_wake(self) -> float | None:
@@ -751,6 +880,47 @@ class Executive:
         if self._sensor_wake is not None:
             wakes.append(self._sensor_wake)
         return min(wakes) if wakes else None
+
+    def _sleep(self, until: float | None) -> None:
+        """Wall clock: sleep until ``until`` (None: no limit), a world write or an async end.
+
+        The world's wake hook is set before its dirty flag is read, so a write from
+        another thread either is seen here or wakes the sleep: none is missed.
+        """
+        world = self.world
+        clock = self.clock
+        tasks = [j.task for j in self._jobs.values() if j.task is not None]
+        if not tasks:
+            event = self._wakeup
+            event.clear()
+            world._wake = event.set
+            try:
+                if not world.dirty:
+                    event.wait(None if until is None else max(0.0, until - clock.now()))
+            finally:
+                world._wake = None
+            return
+        loop = self._event_loop()
+        poked: asyncio.Future[None] = loop.create_future()
+
+        def poke() -> None:
+            if not poked.done():
+                poked.set_result(None)
+
+        def wake() -> None:
+            with contextlib.suppress(RuntimeError):  # the loop was closed meanwhile
+                loop.call_soon_threadsafe(poke)
+
+        world._wake = wake
+        try:
+            if not world.dirty:
+                timeout = None if until is None else max(0.0, until - clock.now())
+                loop.run_until_complete(asyncio.wait(
+                    [*tasks, poked], timeout=timeout, return_when=asyncio.FIRST_COMPLETED))
+        finally:
+            world._wake = None
+            poked.cancel()
+        self._collect_async()
 
     def _await_async(self, timeout: float = 0.05) -> None:
         tasks = [j.task for j in self._jobs.values() if j.task is not None]

@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 __all__ = ["Node", "NodeState", "Tree", "split_path"]
 
 
-class NodeState(enum.Enum):
+class NodeState(enum.StrEnum):
     """The vocabulary of the whole library: what a node is doing now."""
 
     ENABLED = "enabled"
@@ -45,9 +45,6 @@ class NodeState(enum.Enum):
     """A concrete node that is enabled but needs a resource another node holds."""
     FAILED = "failed"
     """A concrete node whose primitive ran out of retries or raised."""
-
-    def __str__(self) -> str:
-        return self.value
 
 
 ENABLED = NodeState.ENABLED

@@ -3,6 +3,9 @@
 Writes are cheap and remembered as *changes* (which keys, and their value before),
 so the executive re-evaluates only the conditions that read a changed key.
 Values are JSON data: ``None``, booleans, numbers, strings, lists and objects.
+
+Writes are thread-safe: a sensor thread or another library's callback may call
+:meth:`World.set` while the executive runs, and a sleeping executive wakes at once.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import threading
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
@@ -34,12 +38,15 @@ class World:
     False
     """
 
-    __slots__ = ("_changes", "_listeners", "data")
+    __slots__ = ("_changes", "_listeners", "_lock", "_wake", "data")
 
     def __init__(self, data: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         self.data: dict[str, dict[str, Any]] = {}
         self._changes: dict[tuple[str, str], Any] = {}
         self._listeners: list[Listener] = []
+        self._lock = threading.Lock()
+        # Set by an executive while it sleeps: called after a write, from the writer's thread.
+        self._wake: Callable[[], object] | None = None
         if data:
             self.update(data)
 
@@ -70,25 +77,33 @@ class World:
     # ------------------------------------------------------------ writing
 
     def set(self, entity: str, attr: str, value: Any) -> bool:
-        """Write one value; returns whether anything changed."""
+        """Write one value; returns whether anything changed. Safe from any thread."""
         entity = str(entity)
-        attrs = self.data.get(entity)
-        if attrs is None:
-            attrs = self.data[entity] = {}
-        old = attrs.get(attr, _UNSET)
-        if old is not _UNSET and type(old) is type(value) and old == value:
-            return False
-        attrs[attr] = value
+        with self._lock:
+            attrs = self.data.get(entity)
+            if attrs is None:
+                attrs = self.data[entity] = {}
+            old = attrs.get(attr, _UNSET)
+            if old is not _UNSET and type(old) is type(value) and old == value:
+                return False
+            attrs[attr] = value
+            key = (entity, attr)
+            if key not in self._changes:
+                self._changes[key] = old
         self._changed(entity, attr, old, value)
         return True
 
     def unset(self, entity: str, attr: str) -> bool:
-        """Forget a value (it then reads as missing: false)."""
+        """Forget a value (it then reads as missing: false). Safe from any thread."""
         entity = str(entity)
-        attrs = self.data.get(entity)
-        if not attrs or attr not in attrs:
-            return False
-        old = attrs.pop(attr)
+        with self._lock:
+            attrs = self.data.get(entity)
+            if not attrs or attr not in attrs:
+                return False
+            old = attrs.pop(attr)
+            key = (entity, attr)
+            if key not in self._changes:
+                self._changes[key] = old
         self._changed(entity, attr, old, _UNSET)
         return True
 
@@ -106,16 +121,19 @@ class World:
                 self.set(str(entity), str(attr), value)
 
     def _changed(self, entity: str, attr: str, old: Any, new: Any) -> None:
-        key = (entity, attr)
-        if key not in self._changes:
-            self._changes[key] = old
+        wake = self._wake
+        if wake is not None:
+            wake()
         for fn in self._listeners:
             fn(entity, attr, None if old is _UNSET else old, None if new is _UNSET else new)
 
     # ------------------------------------------------------------ changes
 
     def subscribe(self, fn: Listener) -> Callable[[], None]:
-        """Call ``fn(entity, attr, old, new)`` on every change; returns an unsubscribe."""
+        """Call ``fn(entity, attr, old, new)`` on every change, in the writer's thread.
+
+        Returns an unsubscribe function.
+        """
         self._listeners.append(fn)
         return lambda: self._listeners.remove(fn)
 
@@ -125,16 +143,21 @@ class World:
 
     def take_changes(self) -> dict[tuple[str, str], Any]:
         """The keys changed since the last call, with their earlier values."""
-        changes, self._changes = self._changes, {}
+        if not self._changes:  # the idle tick's path: no lock to take
+            return {}
+        with self._lock:
+            changes, self._changes = self._changes, {}
         return changes
 
     # ------------------------------------------------------------ files
 
     def snapshot(self) -> dict[str, dict[str, Any]]:
-        return copy.deepcopy(self.data)
+        with self._lock:
+            return copy.deepcopy(self.data)
 
     def to_json(self, **kw: Any) -> str:
-        return json.dumps(self.data, sort_keys=True, **kw)
+        with self._lock:
+            return json.dumps(self.data, sort_keys=True, **kw)
 
     @classmethod
     def from_json(cls, text: str, source: str = "<world>") -> World:

@@ -156,3 +156,26 @@ def test_table1_json_contract(capsys: pytest.CaptureFixture[str], tmp_path: Path
 def test_table1_weight_out_of_range_is_bad_data(capsys: pytest.CaptureFixture[str]) -> None:
     code, _, err = run(capsys, "experiment", "table1", "--weights", "0.5,1.5", "--runs", "1")
     assert (code, err) == (1, "w: 1.5 must be in [0, 1]\n")
+
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_paths_name_the_package_data_the_checkout_links_to(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    monkeypatch.delenv("DEPAL_TASKS", raising=False)
+    for what in ("tasks", "robots", "data"):
+        code, out, err = run(capsys, "paths", what)
+        assert (code, err) == (0, "")
+        assert Path(out.strip()).resolve() == ROOT / "src" / "depal" / what
+    assert (ROOT / "tasks").resolve() == (ROOT / "src" / "depal" / "tasks").resolve()
+    assert (ROOT / "robots").resolve() == (ROOT / "src" / "depal" / "robots").resolve()
+    code, out, _ = run(capsys, "paths")
+    assert code == 0 and [line.split()[0] for line in out.splitlines()] == [
+        "tasks", "robots", "data"]
+    monkeypatch.setenv("DEPAL_TASKS", str(tmp_path))  # what depal run would load
+    assert run(capsys, "paths", "tasks")[:2] == (0, f"{tmp_path}\n")
+    monkeypatch.setenv("DEPAL_TASKS", str(tmp_path / "missing"))
+    code, _, err = run(capsys, "paths", "tasks")
+    assert code == 1 and "task folder" in err and "not found" in err

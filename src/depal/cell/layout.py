@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 from typing import Literal
 
@@ -34,8 +35,9 @@ __all__ = [
 ]
 
 
-ROBOTS_DIR = Path(__file__).resolve().parents[3] / "robots"
-"""The repository's ``robots/`` folder: the URDF and the cell layout are data, not code."""
+ROBOTS_DIR = Path(str(files("depal").joinpath("robots")))
+"""The packaged ``robots/`` folder (``src/depal/robots/``; the checkout's top-level ``robots/``
+links to it): the URDF and the cell layout are data, not code (``depal paths robots``)."""
 
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]

@@ -55,21 +55,26 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="depal", description="Depalletizing box selection and the paper's case studies."
     )
+    parser.add_argument("--version", action="version", version=f"depal {_version()}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     select = commands.add_parser("select", help="one run of Algorithm 1 on a pallet")
-    select.add_argument("--pallet", required=True, metavar="PALLET.json")
+    select.add_argument("--pallet", required=True, metavar="PALLET.json",
+                        help="the pallet's cases (depal schema pallet)")
     select.add_argument(
-        "--request", action="append", default=[], type=_request, metavar="BOX_ID:PRIORITY"
+        "--request", action="append", default=[], type=_request, metavar="BOX_ID:PRIORITY",
+        help="a requested case and its priority in [0, 1]; repeat for several",
     )
     select.add_argument("--w", type=float, default=0.5, help="weight of l in Eq. 3 (default 0.5)")
     select.add_argument("--json", action="store_true", help="print the JSON (docs/selection.md)")
 
     schema = commands.add_parser("schema", help="print a JSON Schema")
-    schema.add_argument("what", choices=["pallet", "selection"])
+    schema.add_argument("what", choices=["pallet", "selection"],
+                        help="pallet (the input of select and run) or selection (select's JSON)")
 
     generate = commands.add_parser("generate", help="write a seeded random mixed pallet")
-    generate.add_argument("--seed", type=int, default=0)
+    generate.add_argument("--seed", type=int, default=0,
+                          help="seed of the random load: the same seed, the same pallet")
     generate.add_argument("--height", type=bounded("metres", 0.1, 1.8), default=1.0,
                           metavar="METRES",
                           help="height of the load on the 1.6 x 0.8 m pallet (default 1.0)")
@@ -81,8 +86,10 @@ def _parser() -> argparse.ArgumentParser:
     which = experiment.add_subparsers(dest="experiment", required=True, metavar="NAME")
     table1 = which.add_parser("table1", help="case study 1: Table I and Fig. 8")
     table1.add_argument("--runs", type=positive_int, default=50, help="pallets per weight")
-    table1.add_argument("--weights", type=_weights, default=[0.1, 0.3, 0.5, 0.7, 0.9])
-    table1.add_argument("--seed", type=int, default=0)
+    table1.add_argument("--weights", type=_weights, default=[0.1, 0.3, 0.5, 0.7, 0.9],
+                        metavar="W,W,...",
+                        help="weights w of l in Eq. 3 (default 0.1,0.3,0.5,0.7,0.9)")
+    table1.add_argument("--seed", type=int, default=0, help="seed of the first pallet")
     table1.add_argument("--json", metavar="OUT.json", help="write the JSON ('-' for stdout)")
     table1.add_argument("--plot", metavar="OUT.png", help="draw Fig. 8")
     table1.add_argument(
@@ -100,11 +107,31 @@ def _parser() -> argparse.ArgumentParser:
     plot = commands.add_parser("plot", help="figures")
     figure = plot.add_subparsers(dest="figure", required=True, metavar="FIGURE")
     priority = figure.add_parser("priority", help="h over the pallet volume (Fig. 4)")
-    priority.add_argument("--out", required=True, metavar="OUT.png")
+    priority.add_argument("--out", required=True, metavar="OUT.png", help="the PNG to write")
+
+    paths = commands.add_parser(
+        "paths", help="print where the packaged task files, cell files and catalogue are",
+        description="The folders depal reads its own files from (inside the installed "
+                    "package): tasks (the task files; DEPAL_TASKS if set), robots (cell.json "
+                    "and the KR60 URDF), data (the product catalogue, case study 2's line).",
+    )
+    paths.add_argument(
+        "what", nargs="?", choices=list(_PATHS),
+        help="print only this folder's path, e.g. htnexec check \"$(depal paths tasks)\"",
+    )
 
     add_logistics_commands(commands)  # db, request: src/depal/cli/logistics.py
     add_run_command(commands)  # run, the main job: src/depal/cli/run.py
     return parser
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("htnexec")  # the distribution that ships depal
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def _cmd_select(args: argparse.Namespace) -> int:
@@ -218,6 +245,31 @@ def _packaged_case2() -> Any:
     return parse_pallet(data)
 
 
+_PATHS = {
+    "tasks": "the task files (depalletize, select_box, store)",
+    "robots": "the cell layout (cell.json) and the KR60 URDF",
+    "data": "the product catalogue (products.json) and case study 2's line",
+}
+
+
+def _cmd_paths(args: argparse.Namespace) -> int:
+    from importlib.resources import files
+    from pathlib import Path
+
+    from depal.cell.layout import ROBOTS_DIR
+    from depal.task_files import default_tasks
+
+    folders = {"tasks": default_tasks(), "robots": ROBOTS_DIR,
+               "data": Path(str(files("depal").joinpath("data")))}
+    if args.what:
+        print(folders[args.what])
+    else:  # plain lines, never wrapped: the paths are for copying
+        width = max(len(str(folder)) for folder in folders.values())
+        for name, what in _PATHS.items():
+            print(f"{name:<7} {folders[name]!s:<{width}}  {what}")
+    return 0
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from depal.experiments.plots import plot_priority
 
@@ -238,6 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "schema": _cmd_schema,
         "generate": _cmd_generate,
         "plot": _cmd_plot,
+        "paths": _cmd_paths,
         **LOGISTICS_HANDLERS,
         **RUN_HANDLERS,
     }

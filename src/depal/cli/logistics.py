@@ -58,7 +58,8 @@ def add_logistics_commands(commands: Any) -> None:
     show.add_argument("--json", action="store_true", help="print the JSON (docs/logistics.md)")
 
     request = commands.add_parser("request", help="request a case on the recorded pallet")
-    request.add_argument("box", metavar="BOX_ID_OR_BARCODE")
+    request.add_argument("box", metavar="BOX_ID_OR_BARCODE",
+                         help="the case requested, by its id or its product's barcode")
     request.add_argument(
         "--priority", required=True, type=_number, metavar="P", help="how urgent, in [0, 1]"
     )
