@@ -15,7 +15,7 @@ import inspect
 import os
 import sys
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Protocol
 
 from .errors import BackendError
@@ -47,6 +47,9 @@ class PrimitiveSpec:
     on_cancel: Callable[[Context], Any] | None = None
     backend: str = "?"
     kind: str = field(default="function")  # function | generator | async
+    timeout: float | None = None
+    """Seconds after which a running attempt is cancelled and counts as failed: clock
+    seconds, except for a coroutine under a simulated clock, which runs in wall seconds."""
 
     @staticmethod
     def kind_of(fn: Callable[..., Any]) -> str:
@@ -65,6 +68,7 @@ def primitive(
     retries: int | None = None,
     preemptible: bool = True,
     on_cancel: Callable[[Context], Any] | None = None,
+    timeout: float | None = None,
 ) -> Any:
     """Attach executive metadata to a primitive function.
 
@@ -78,9 +82,12 @@ def primitive(
         res = (resources,) if isinstance(resources, str) else tuple(resources)
         if retries is not None and (not isinstance(retries, int) or retries < 0):
             raise BackendError(f"primitive {name or f.__name__}: retries must be an int >= 0")
+        if timeout is not None and not (isinstance(timeout, int | float) and timeout > 0):
+            raise BackendError(
+                f"primitive {name or f.__name__}: timeout must be a number of seconds > 0")
         f.__htnexec_primitive__ = PrimitiveSpec(  # type: ignore[attr-defined]
             name or f.__name__, f, res, retries, preemptible, on_cancel,
-            kind=PrimitiveSpec.kind_of(f),
+            kind=PrimitiveSpec.kind_of(f), timeout=timeout,
         )
         return f
 
@@ -180,11 +187,8 @@ class Backend:
             else:
                 spec = meta
                 if key and key != meta.name:
-                    spec = PrimitiveSpec(key, *_rest(meta))
-        spec = PrimitiveSpec(
-            spec.name, spec.fn, spec.resources, spec.retries, spec.preemptible,
-            spec.on_cancel, self.label, PrimitiveSpec.kind_of(spec.fn),
-        )
+                    spec = replace(meta, name=key)
+        spec = replace(spec, backend=self.label, kind=PrimitiveSpec.kind_of(spec.fn))
         _check_signature(spec, self.label)
         self.primitives[spec.name] = spec
 
@@ -212,7 +216,7 @@ class Backend:
                 continue
             meta = getattr(value, "__htnexec_primitive__", None)
             if meta is not None and meta.name not in self.primitives:
-                spec = PrimitiveSpec(meta.name, value, *(_rest(meta)[1:5]), self.label, meta.kind)
+                spec = replace(meta, fn=value, backend=self.label)
                 _check_signature(spec, self.label)
                 self.primitives[meta.name] = spec
         sense = getattr(src, "sense", None)
@@ -260,10 +264,6 @@ def _check_signature(spec: PrimitiveSpec, backend: str) -> None:
         raise BackendError(f"backend {backend}: {signature_problem(spec)}") from None
 
 
-def _rest(meta: PrimitiveSpec) -> tuple[Any, ...]:
-    return (meta.fn, meta.resources, meta.retries, meta.preemptible, meta.on_cancel)
-
-
 def load_backend(spec: str) -> Backend:
     """``module:attr``, a module name, or the name of an installed ``htnexec.backends`` plugin."""
     if ":" not in spec:
@@ -290,8 +290,11 @@ def load_backend(spec: str) -> Backend:
         try:
             obj = getattr(obj, part)
         except AttributeError:
+            where = getattr(module, "__file__", None) or "a built-in module"
             raise BackendError(
-                f"backend {spec!r}: module {module_name!r} has no attribute {part!r}"
+                f"backend {spec!r}: module {module_name!r} has no attribute {part!r} "
+                f"(the module imported is {where}; the current folder is searched first, "
+                f"then the installed packages)"
             ) from None
     if inspect.isclass(obj):
         obj = _build(spec, obj)

@@ -38,13 +38,36 @@ class Diagnostic:
     def format(self, caret: bool = True) -> str:
         """``FILE:LINE:COL: severity: message`` and, for people, the caret line."""
         where = f"{self.file}:{self.line}:{self.column}" if self.line else self.file
-        text = f"{where}: {self.severity}: {self.message}"
+        text = f"{where}: {self.severity}: {_clip(self.message, MESSAGE_CHARS)}"
         if self.hint:
-            text += f"\n  hint: {self.hint}"
+            text += f"\n  hint: {_clip(self.hint, MESSAGE_CHARS)}"
         if caret and self.source_line is not None and self.line:
-            src = self.source_line.rstrip("\n").expandtabs(1)
-            text += f"\n  {src}\n  {' ' * max(self.column - 1, 0)}^"
+            src, col = _window(self.source_line.rstrip("\n").expandtabs(1), self.column)
+            text += f"\n  {src}\n  {' ' * max(col - 1, 0)}^"
         return text
+
+
+MESSAGE_CHARS = 300
+WINDOW_CHARS = 100
+"""How much of a source line a caret quotes: a one-line 50 MB file is not echoed."""
+
+
+def _clip(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _window(line: str, column: int) -> tuple[str, int]:
+    """At most WINDOW_CHARS of ``line`` around ``column``, and the column within it."""
+    if len(line) <= WINDOW_CHARS:
+        return line, column
+    start = max(0, min(column - 1 - WINDOW_CHARS // 2, len(line) - WINDOW_CHARS))
+    piece = line[start:start + WINDOW_CHARS]
+    col = column - start
+    if start > 0:
+        piece, col = "…" + piece, col + 1
+    if start + WINDOW_CHARS < len(line):
+        piece += "…"
+    return piece, col
 
 
 class HtnError(Exception):

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import enum
 import json
+import math
 from dataclasses import dataclass, field
 from typing import Any
+
+from .tree import split_path
 
 __all__ = ["Event", "EventKind", "EventRecorder"]
 
@@ -42,6 +45,9 @@ class EventKind(enum.StrEnum):
     """A tree can no longer progress: a node failed and nothing else can run."""
     WORLD = "world"
     """World values changed (``data.changes``: [[entity, attr, old, new], ...])."""
+    CONDITION_FAILED = "condition_failed"
+    """A node's condition could not be evaluated (a world value whose truth or equality
+    raises); it counts as false. ``reason`` says which and why; ``data.condition``: pre/post."""
     SENSOR_FAILED = "sensor_failed"
     """A sensor raised (``reason``; ``data``: sensor, failures in a row, retry_in seconds,
     traceback); it is called again after the back-off and the run goes on."""
@@ -79,10 +85,24 @@ class Event:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Event:
+        """An event from its JSON form; ``ValueError`` naming the field when it is not one."""
+        tick, time_ = d.get("tick"), d.get("time")
+        if type(tick) is not int or tick < 0:
+            raise ValueError(f"tick must be a whole number >= 0, not {_shown(tick)}")
+        if type(time_) not in (int, float) or not math.isfinite(time_):
+            raise ValueError(f"time must be a finite number, not {_shown(time_)}")
+        tree = d.get("tree", 0)
+        if type(tree) is not int or tree < 0:
+            raise ValueError(f"tree must be a whole number >= 0, not {_shown(tree)}")
+        for key in ("path", "old", "new", "primitive", "reason"):
+            if d.get(key) is not None and not isinstance(d[key], str):
+                raise ValueError(f"{key} must be text, not {_shown(d[key])}")
+        data = d.get("data")
+        if data is not None and not isinstance(data, dict):
+            raise ValueError(f"data must be an object, not {_shown(data)}")
         return cls(
-            EventKind(d["kind"]), int(d["tick"]), float(d["time"]), int(d.get("tree", 0)),
-            d.get("path", ""), d.get("old"), d.get("new"), d.get("primitive"),
-            d.get("reason"), d.get("data"),
+            EventKind(d["kind"]), tick, float(time_), tree, d.get("path") or "", d.get("old"),
+            d.get("new"), d.get("primitive"), d.get("reason"), data,
         )
 
     def __str__(self) -> str:
@@ -95,6 +115,11 @@ class Event:
         if self.reason:
             parts.append(f"({self.reason})")
         return " ".join(parts)
+
+
+def _shown(value: Any) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 class EventRecorder:
@@ -113,4 +138,4 @@ class EventRecorder:
 
     def started(self) -> list[str]:
         """The grounded calls of started primitives, in order: the action sequence."""
-        return [e.path.rsplit("/", 1)[-1] for e in self.events if e.kind is EventKind.STARTED]
+        return [split_path(e.path)[-1] for e in self.events if e.kind is EventKind.STARTED]

@@ -30,6 +30,7 @@ import itertools
 import logging
 import random
 import threading
+import time
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -53,6 +54,8 @@ log = logging.getLogger("htnexec")
 SENSOR_BACKOFF = 0.05
 """Seconds before a sensor that raised is called again; doubled per failure in a row."""
 SENSOR_BACKOFF_MAX = 5.0
+ASYNC_HOLD_WARNING = 10.0
+"""Wall seconds a simulated clock may wait for coroutines alone before it says so."""
 
 
 def error_text(e: BaseException) -> str:
@@ -61,6 +64,15 @@ def error_text(e: BaseException) -> str:
         return f"{type(e).__name__}: {e}"
     except Exception:
         return f"{type(e).__name__} (its message could not be shown)"
+
+
+def safe_repr(value: object, limit: int = 200) -> str:
+    """``repr(value)``, shortened, even for an object whose ``__repr__`` raises."""
+    try:
+        text = repr(value)
+    except Exception:
+        return f"<{type(value).__name__} object (its repr raised)>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _called_wrong(e: TypeError) -> bool:
@@ -72,7 +84,10 @@ def _called_wrong(e: TypeError) -> bool:
 class Job:
     """A primitive in execution."""
 
-    __slots__ = ("ctx", "gen", "node", "spec", "started", "task", "tick", "wake")
+    __slots__ = (
+        "ctx", "deadline", "gen", "node", "spec", "started", "task", "tick", "wake",
+        "wall_deadline",
+    )
 
     def __init__(self, node: Node, spec: PrimitiveSpec, ctx: Context, tick: int) -> None:
         self.node = node
@@ -83,6 +98,8 @@ class Job:
         self.wake = 0.0
         self.tick = tick
         self.started = ctx.executive.clock.now()
+        self.deadline: float | None = None  # clock time the attempt times out at
+        self.wall_deadline: float | None = None  # the same for a coroutine under a sim clock
 
 
 @dataclass
@@ -166,6 +183,8 @@ class Executive:
         """Ticks per second on the wall clock when a primitive asks for "the next tick"."""
         self._period = 1.0 / self.rate
         self._wakeup = threading.Event()
+        self._held_since: float | None = None  # wall time coroutines alone began holding a sim
+        self._held_noted = 0.0
         self.default_retries = retries
         self.ticks = 0
         self.trees: dict[int, Tree] = {}
@@ -372,13 +391,19 @@ class Executive:
             nodes = tree.preorder()
             for k, n in enumerate(nodes):
                 pre_fn = n.pre_fn
-                if pre_fn is None:
-                    pre_ok = True
-                else:
-                    p = n.parent
-                    pre_ok = pre_fn(data, p.ents, p.vals)  # type: ignore[union-attr]
+                try:
+                    if pre_fn is None:
+                        pre_ok = True
+                    else:
+                        p = n.parent
+                        pre_ok = bool(pre_fn(data, p.ents, p.vals))  # type: ignore[union-attr]
+                    post_ok = bool(n.post_fn(data, n.ents, n.vals))
+                except Exception:  # the incremental path reports it
+                    for m in nodes[k:]:
+                        marked[m] = None
+                    break
                 n.pre_ok = pre_ok
-                post_ok = n.post_ok = n.post_fn(data, n.ents, n.vals)
+                n.post_ok = post_ok
                 if post_ok:
                     new = ACCOMPLISHED
                 elif n.failed:
@@ -422,12 +447,15 @@ class Executive:
             data = self.world.data
             for n in batch:
                 pre = n.pre
-                if pre is None:
-                    n.pre_ok = True
-                else:
-                    p = n.parent
-                    n.pre_ok = pre.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
-                n.post_ok = n.post_fn(data, n.ents, n.vals)
+                try:
+                    if pre is None:
+                        n.pre_ok = True
+                    else:
+                        p = n.parent
+                        n.pre_ok = bool(pre.fn(data, p.ents, p.vals))  # type: ignore[union-attr]
+                    n.post_ok = bool(n.post_fn(data, n.ents, n.vals))
+                except Exception:  # a world value that cannot be tested: false, and said
+                    self._condition_failed(n)
             for n in batch:
                 if n.alive and n.tree.status == "active":
                     self._refresh(n)
@@ -441,6 +469,27 @@ class Executive:
                 if why == "accomplished" and self._subs:
                     self._emit(EventKind.ACCOMPLISHED, tree.root)
                 self.deallocate(tree, why)
+
+    def _condition_failed(self, n: Node) -> None:
+        """Evaluate each of a node's conditions apart; one that raises counts as false."""
+        data = self.world.data
+        p = n.parent
+        try:
+            n.pre_ok = n.pre is None or bool(n.pre.fn(data, p.ents, p.vals))  # type: ignore[union-attr]
+        except Exception as e:
+            n.pre_ok = False
+            self._report_condition(n, "pre", n.pre_text, e)
+        try:
+            n.post_ok = bool(n.post_fn(data, n.ents, n.vals))
+        except Exception as e:
+            n.post_ok = False
+            self._report_condition(n, "post", n.post_text, e)
+
+    def _report_condition(self, n: Node, which: str, text: str, e: Exception) -> None:
+        why = f"cannot evaluate {text} ({error_text(e)}); it counts as false"
+        log.warning("%s: %s", n.path, why)
+        if self._subs:
+            self._emit(EventKind.CONDITION_FAILED, n, reason=why, data={"condition": which})
 
     def _state_of(self, n: Node) -> NodeState:
         if n.post_ok:
@@ -661,12 +710,20 @@ class Executive:
         except Exception as e:  # a primitive's exception fails its node, not the executive
             self._end(job, "error", error_text(e))
             return
+        timeout = spec.timeout
         if inspect.isgenerator(result):
             job.gen = result
+            if timeout is not None:
+                job.deadline = job.started + timeout
             self._step(job)
         elif inspect.iscoroutine(result):
             loop = self._event_loop()
             job.task = loop.create_task(result)
+            if timeout is not None:
+                if self.clock.simulated:  # a coroutine's awaits take wall time
+                    job.wall_deadline = time.monotonic() + timeout
+                else:
+                    job.deadline = job.started + timeout
         else:
             self._finish_value(job, result)
 
@@ -677,7 +734,7 @@ class Executive:
             self._end(job, "false", "primitive returned False")
         else:
             self._end(job, "error",
-                      f"primitive returned {type(value).__name__} {value!r}; "
+                      f"primitive returned {type(value).__name__} {safe_repr(value)}; "
                       "return None, True or False (or yield to take several ticks)")
 
     def _step(self, job: Job) -> None:
@@ -696,8 +753,8 @@ class Executive:
         else:
             job.gen.close()
             self._end(job, "error",
-                      f"primitive yielded {type(y).__name__} {y!r}; yield nothing (one tick) "
-                      "or a number of seconds to wait")
+                      f"primitive yielded {type(y).__name__} {safe_repr(y)}; yield nothing "
+                      "(one tick) or a number of seconds to wait")
 
     def _step_jobs(self) -> None:
         now = self.clock.now()
@@ -706,11 +763,16 @@ class Executive:
         for job in list(self._jobs.values()):
             if job.node.job is not job:
                 continue
-            if job.gen is not None:
+            if job.deadline is not None and now >= job.deadline:
+                self._time_out(job)
+            elif job.gen is not None:
                 if job.tick != tick and job.wake <= now:
                     self._step(job)
             elif job.task is not None:
-                has_async = True
+                if job.wall_deadline is not None and time.monotonic() >= job.wall_deadline:
+                    self._time_out(job)
+                else:
+                    has_async = True
         if has_async:
             loop = self._event_loop()
             loop.call_soon(loop.stop)
@@ -731,6 +793,7 @@ class Executive:
 
     def _end(self, job: Job, outcome: str, detail: str | None = None) -> None:
         n = job.node
+        self._held_since = None
         if self._jobs.get(n) is job:
             del self._jobs[n]
         n.job = None
@@ -746,6 +809,14 @@ class Executive:
         self._marked[n] = None
         if n.tree in self._has_failures:  # may it be stuck now? checked at the end of the tick
             self._suspect[n.tree] = None
+
+    def _time_out(self, job: Job) -> None:
+        """The attempt ran past its primitive's timeout: cancelled, and a failed attempt."""
+        n = job.node
+        why = f"timed out after {job.spec.timeout:g} s"
+        self._cancel(n, why)
+        n.reason = f"{job.spec.name} {why}"
+        self._ended[n] = "timeout"
 
     def _cancel(self, n: Node, reason: str) -> None:
         job = n.job
@@ -877,6 +948,7 @@ class Executive:
 
     def _next_wake(self) -> float | None:
         wakes = [j.wake for j in self._jobs.values() if j.gen is not None]
+        wakes += [j.deadline for j in self._jobs.values() if j.deadline is not None]
         if self._sensor_wake is not None:
             wakes.append(self._sensor_wake)
         return min(wakes) if wakes else None
@@ -923,7 +995,22 @@ class Executive:
         self._collect_async()
 
     def _await_async(self, timeout: float = 0.05) -> None:
-        tasks = [j.task for j in self._jobs.values() if j.task is not None]
+        """Simulated clock, only coroutines running: give them wall time (and say so)."""
+        jobs = [j for j in self._jobs.values() if j.task is not None]
+        tasks = [j.task for j in jobs]
+        deadlines = [j.wall_deadline for j in jobs if j.wall_deadline is not None]
+        wall = time.monotonic()
+        if deadlines:
+            timeout = max(0.0, min(timeout, min(deadlines) - wall))
+        if self._held_since is None:
+            self._held_since = self._held_noted = wall
+        elif wall - self._held_noted >= ASYNC_HOLD_WARNING:
+            self._held_noted = wall
+            names = ", ".join(j.node.path for j in jobs)
+            log.warning(
+                "the simulated clock has waited %.0f s of wall time at %.3f s for coroutines "
+                "only (%s); they run in wall time: give them @primitive(timeout=SECONDS)",
+                wall - self._held_since, self.clock.now(), names)
         loop = self._event_loop()
         loop.run_until_complete(
             asyncio.wait(tasks, timeout=timeout, return_when=asyncio.FIRST_COMPLETED)

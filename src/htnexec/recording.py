@@ -12,6 +12,7 @@ import contextlib
 import datetime
 import json
 import os
+import stat
 import sys
 import time
 from collections.abc import Iterator, Mapping
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 from .errors import ConfigurationError
 from .events import Event, EventKind
+from .jsonfile import parse_json
 from .lines import LinePrinter
 from .tree import NodeState, split_path
 from .viewsource import TreeRef
@@ -171,16 +173,24 @@ def load_log(path: str) -> tuple[dict[str, Any] | None, list[Event]]:
     events: list[Event] = []
     header: dict[str, Any] | None = None
     try:
-        f = open(path, encoding="utf-8")  # noqa: SIM115 - closed by the with below
+        st = os.stat(path)
+    except OSError as e:
+        raise ConfigurationError(f"{path}: cannot read the log ({e.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ConfigurationError(f"{path}: not a regular file; give an event log (EVENTS.jsonl)")
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - closed by the with below
     except OSError as e:
         raise ConfigurationError(f"{path}: cannot read the log ({e.strerror})") from None
     with f:
-        for i, line in enumerate(f, 1):
-            line = line.strip()
+        for i, raw in enumerate(f, 1):
+            line = raw.strip()
             if not line:
                 continue
             try:
-                d = json.loads(line)
+                d = parse_json(line)
+                if not isinstance(d, dict):
+                    raise ValueError(f"a line is a JSON object, not {type(d).__name__}")
                 if d.get("kind") == "header":
                     if d.get("format") not in (None, LOG_FORMAT):
                         raise ValueError(f"format {d.get('format')!r}")
@@ -188,11 +198,20 @@ def load_log(path: str) -> tuple[dict[str, Any] | None, list[Event]]:
                     continue
                 events.append(Event.from_dict(d))
             except (ValueError, KeyError, TypeError, AttributeError) as e:
-                # A run killed mid-write leaves a torn last line; anything else is an error.
-                if f.read(1) == "":
+                # A run killed mid-write leaves a torn last line; anything else is an error,
+                # and so is a file whose only line is not an event.
+                if f.read(1) == b"" and (header is not None or events):
                     break
-                raise ConfigurationError(f"{path}:{i}: not an htnexec event ({e})") from None
+                raise ConfigurationError(
+                    f"{path}:{i}: not an htnexec event ({_short(e)})") from None
+    if header is None and not events:
+        raise ConfigurationError(f"{path}: empty; an event log has a header line and events")
     return header, events
+
+
+def _short(e: BaseException) -> str:
+    text = str(e)
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def read_log(path: str) -> list[Event]:
@@ -240,7 +259,7 @@ class ReplayNode:
             self.concrete = kind == "concrete"
             self.kind_known = True
         if d.get("loop"):
-            self.loop = str(d["loop"]).rsplit("/", 1)[-1]
+            self.loop = split_path(str(d["loop"]))[-1]
         self.pre_text = d.get("pre", self.pre_text)
         self.post_text = d.get("post", self.post_text)
         if d.get("resources"):

@@ -265,10 +265,13 @@ class Repository:
             arities = self._by_name.get(name)
             if arities:
                 raise TaskError(f"task {name} takes {_arguments(arities)}, not {arity}")
-            raise TaskError(
-                f"no task named {name}/{arity} in the repository"
-                + (f" ({self._suggest(name)})" if self._by_name else " (it is empty)")
-            )
+            if not self._by_name:
+                hint = "it is empty"
+            else:
+                hint = self._suggest(name) or "its tasks: " + ", ".join(
+                    f"{n}/{a}" for n, a in list(self.schemata)[:8]
+                ) + (", …" if len(self.schemata) > 8 else "")
+            raise TaskError(f"no task named {name}/{arity} in the repository ({hint})")
         return s
 
     def resolve(self, task: str | Call) -> tuple[Schema, tuple[object, ...]]:
@@ -391,6 +394,9 @@ def _schema_files(p: Path) -> list[Path]:
         return sorted(f for f in p.rglob("*.schema") if f.is_file())
     if p.is_file():
         return [p]
+    if p.exists():
+        raise ConfigurationError(
+            f"{p}: not a regular file or folder (a FIFO, socket or device); give .schema files")
     raise ConfigurationError(f"{p}: no such file or folder")
 
 

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from .tree import ACCOMPLISHED, ENABLED, FAILED, RUNNING, WAITING, Node, Tree
+from .tree import ACCOMPLISHED, ENABLED, FAILED, RUNNING, WAITING, Node, Tree, split_path
 from .world import World
 
 __all__ = ["Blocker", "Pending", "blockers"]
@@ -33,7 +33,7 @@ class Pending:
 
     def text(self) -> str:
         values = ", ".join(f"{k} = {_show(v)}" for k, v in self.reads.items())
-        call = self.node.rsplit("/", 1)[-1]
+        call = split_path(self.node)[-1]
         return f"{call}: precondition {self.precondition} is false" + (
             f" ({values})" if values else ""
         )

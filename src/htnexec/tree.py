@@ -203,15 +203,23 @@ class Node:
     # ------------------------------------------------------------ conditions
 
     def eval_pre(self, data: Any) -> bool:
+        """The edge's precondition in ``data``; one that cannot be evaluated is false."""
         pre = self.pre
         if pre is None:
             return True
         p = self.parent
         assert p is not None
-        return pre.fn(data, p.ents, p.vals)
+        try:
+            return bool(pre.fn(data, p.ents, p.vals))
+        except Exception:
+            return False
 
     def eval_post(self, data: Any) -> bool:
-        return self.plan.post.fn(data, self.ents, self.vals)
+        """The postcondition in ``data``; one that cannot be evaluated is false."""
+        try:
+            return bool(self.plan.post.fn(data, self.ents, self.vals))
+        except Exception:
+            return False
 
     def reads(self) -> list[tuple[str, str]]:
         """The world keys this node's own conditions read (pre on its edge, and post)."""

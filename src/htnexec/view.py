@@ -624,7 +624,7 @@ class LiveView:
         out: list[Line] = []
         for ev in reversed(self._recent):  # newest first
             t = Line(f"{ev.time:8.2f} ", "dim")
-            what = clean(ev.path.rsplit("/", 1)[-1]) if ev.path else ""
+            what = clean(split_path(ev.path)[-1]) if ev.path else ""
             k = ev.kind
             if k is EventKind.STATE:
                 t.append(what + " ")

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 from .errors import WorldError
+from .jsonfile import JsonInputError, parse_json, read_json
 
 __all__ = ["World"]
 
@@ -79,17 +80,25 @@ class World:
     def set(self, entity: str, attr: str, value: Any) -> bool:
         """Write one value; returns whether anything changed. Safe from any thread."""
         entity = str(entity)
-        with self._lock:
+        lock = self._lock
+        lock.acquire()  # not `with`: half the cost, and this is the hot path of a run
+        try:
             attrs = self.data.get(entity)
             if attrs is None:
                 attrs = self.data[entity] = {}
             old = attrs.get(attr, _UNSET)
-            if old is not _UNSET and type(old) is type(value) and old == value:
-                return False
+            if old is not _UNSET and type(old) is type(value):
+                try:
+                    if old == value:
+                        return False
+                except Exception:  # an array, or an __eq__ that raises: a change
+                    pass
             attrs[attr] = value
             key = (entity, attr)
             if key not in self._changes:
                 self._changes[key] = old
+        finally:
+            lock.release()
         self._changed(entity, attr, old, value)
         return True
 
@@ -145,8 +154,10 @@ class World:
         """The keys changed since the last call, with their earlier values."""
         if not self._changes:  # the idle tick's path: no lock to take
             return {}
-        with self._lock:
-            changes, self._changes = self._changes, {}
+        lock = self._lock
+        lock.acquire()
+        changes, self._changes = self._changes, {}
+        lock.release()
         return changes
 
     # ------------------------------------------------------------ files
@@ -160,13 +171,15 @@ class World:
             return json.dumps(self.data, sort_keys=True, **kw)
 
     @classmethod
-    def from_json(cls, text: str, source: str = "<world>") -> World:
+    def from_json(cls, text: str | bytes, source: str = "<world>") -> World:
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise WorldError(
-                f"{source}:{e.lineno}:{e.colno}: not valid JSON: {e.msg}"
-            ) from None
+            data = parse_json(text, source)
+        except JsonInputError as e:
+            raise WorldError(str(e)) from None
+        return cls._from_data(data, source)
+
+    @classmethod
+    def _from_data(cls, data: Any, source: str) -> World:
         if not isinstance(data, dict):
             raise WorldError(
                 f"{source}: a world is a JSON object mapping entity → attribute → value, "
@@ -180,11 +193,10 @@ class World:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> World:
         try:
-            with open(path, encoding="utf-8") as f:
-                text = f.read()
-        except OSError as e:
-            raise WorldError(f"{path}: cannot read the world file ({e.strerror})") from None
-        return cls.from_json(text, str(path))
+            data = read_json(path, what="world file")
+        except JsonInputError as e:
+            raise WorldError(str(e)) from None
+        return cls._from_data(data, str(path))
 
     def __repr__(self) -> str:
         return f"World({self.data!r})"
