@@ -75,6 +75,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--live", action="store_true", help="draw the trees live in the terminal")
     r.add_argument("--clock", choices=["wall", "sim"], default=None,
                    help="time source (default: the backend's clock, else the wall)")
+    r.add_argument("--watch", action="store_true",
+                   help="reload the task files when they change (errors keep the running "
+                        "version); new trees use the new schemata")
+    r.add_argument("--reground", action="store_true",
+                   help="with --watch: ground live trees again on each reload (running "
+                        "primitives of nodes that no longer exist are cancelled)")
     r.add_argument("--seed", type=int, default=0,
                    help="seed of ctx.random, for reproducible runs (default 0)")
     _view_options(r)
@@ -260,21 +266,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from .recording import JsonlLog
 
         ex.subscribe(JsonlLog(log, executive=ex, tasks=list(args.task)))
+    if args.reground and not args.watch:
+        print("htnexec: error: --reground needs --watch", file=sys.stderr)
+        return 2
+    ex.subscribe(_reload_errors)
+    watcher: Any = contextlib.nullcontext()
+    if args.watch:
+        from .reloading import Watcher
+
+        watcher = Watcher(ex, args.paths, reground=args.reground)
     try:
         trees = [ex.allocate(t) for t in args.task]
-        if args.live:
-            from .view import LiveView
-
-            # Off a terminal the view prints plain lines itself (no escape codes). With a
-            # log the executive builds every event anyway: the view may as well read them.
-            watch = "events" if args.log else "auto"
-            with LiveView(ex, watch=watch, **_view_kwargs(args)):
-                result = ex.run(**limits)
-        else:
-            from .lines import LinePrinter
-
-            ex.subscribe(LinePrinter(sys.stdout))
-            result = ex.run(**limits)
+        with watcher:
+            result = _run_shown(ex, args, limits)
     finally:
         ex.close()  # its "closed" deallocations still go to the log
         if log is not None:
@@ -294,6 +298,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"stopped after {result.ticks} ticks (--max-ticks) with "
               f"{len(result.remaining)} task(s) unfinished", file=sys.stderr)
     return 0 if result.ok else 1
+
+
+def _run_shown(ex: Any, args: argparse.Namespace, limits: dict[str, Any]) -> Any:
+    if args.live:
+        from .view import LiveView
+
+        # Off a terminal the view prints plain lines itself (no escape codes). With a
+        # log the executive builds every event anyway: the view may as well read them.
+        watch = "events" if args.log else "auto"
+        with LiveView(ex, watch=watch, **_view_kwargs(args)):
+            return ex.run(**limits)
+    from .lines import LinePrinter
+
+    ex.subscribe(LinePrinter(sys.stdout))
+    return ex.run(**limits)
+
+
+def _reload_errors(ev: Any) -> None:
+    """A reload refused: its errors go to standard error, the run goes on."""
+    from .events import EventKind
+
+    if ev.kind is EventKind.RELOADED and ev.data and not ev.data.get("ok"):
+        print("htnexec: the task files changed but do not check; the running version "
+              "is kept:", file=sys.stderr)
+        for line in ev.data.get("errors", ()):
+            print(f"  {line}", file=sys.stderr)
+        sys.stderr.flush()
 
 
 # ---------------------------------------------------------------- replay

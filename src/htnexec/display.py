@@ -78,8 +78,11 @@ def _label(n: Node) -> str:
     return extra
 
 
-def to_text(tree: Tree, color: bool = False) -> str:
-    """An indented tree: marker, call, state, and the precondition on the edge."""
+def to_text(tree: Tree, color: bool = False, mark: Node | None = None) -> str:
+    """An indented tree: marker, call, state, and the precondition on the edge.
+
+    ``mark`` points at one node (``◀`` after its line): the one a failed test is about.
+    """
     if color:
         from rich.console import Console
 
@@ -91,7 +94,8 @@ def to_text(tree: Tree, color: bool = False) -> str:
     def walk(n: Node, prefix: str, last: bool, root: bool) -> None:
         conn = "" if root else ("└─ " if last else "├─ ")
         pre = "" if root or n.pre_text == "true" else f"  [{n.pre_text}]"
-        lines.append(f"{prefix}{conn}{marker(n)} {n.call}  {_state(n)}{pre}{_label(n)}")
+        line = f"{prefix}{conn}{marker(n)} {n.call}  {_state(n)}{pre}{_label(n)}"
+        lines.append(line + "   ◀" if n is mark else line)
         kids = n.children or []
         child_prefix = prefix + ("" if root else ("   " if last else "│  "))
         for i, c in enumerate(kids):

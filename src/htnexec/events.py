@@ -48,6 +48,9 @@ class EventKind(enum.StrEnum):
     CONDITION_FAILED = "condition_failed"
     """A node's condition could not be evaluated (a world value whose truth or equality
     raises); it counts as false. ``reason`` says which and why; ``data.condition``: pre/post."""
+    RELOADED = "reloaded"
+    """The task files were read again: ``data.ok``; ``data.errors`` when the running
+    version was kept; ``data.regrounded`` (tasks) and ``data.cancelled`` (paths)."""
     SENSOR_FAILED = "sensor_failed"
     """A sensor raised (``reason``; ``data``: sensor, failures in a row, retry_in seconds,
     traceback); it is called again after the back-off and the run goes on."""

@@ -34,7 +34,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .backends import Backend, Context, PrimitiveSpec, resolve_backends, signature_problem
 from .clock import Clock, WallClock
@@ -42,6 +42,9 @@ from .errors import BackendError
 from .events import Event, EventKind
 from .repository import Repository
 from .stall import Blocker, blockers
+
+if TYPE_CHECKING:
+    from .reloading import ReloadResult
 from .tree import ACCOMPLISHED, DISABLED, ENABLED, FAILED, RUNNING, WAITING, Node, NodeState, Tree
 from .world import _UNSET, World
 
@@ -183,6 +186,7 @@ class Executive:
         """Ticks per second on the wall clock when a primitive asks for "the next tick"."""
         self._period = 1.0 / self.rate
         self._wakeup = threading.Event()
+        self._reload_request: tuple[list[str] | None, bool] | None = None
         self._held_since: float | None = None  # wall time coroutines alone began holding a sim
         self._held_noted = 0.0
         self.default_retries = retries
@@ -322,6 +326,27 @@ class Executive:
             self._run_sink.append(tree)
         if self._subs:
             self._emit(EventKind.DEALLOCATED, tree.root, reason=reason)
+
+    # ------------------------------------------------------------ reloading
+
+    def reload(self, paths: Iterable[str] | None = None, reground: bool = False) -> ReloadResult:
+        """Re-read the task files (``paths``, or those the repository came from).
+
+        With errors nothing changes and the result lists them. When clean, trees
+        allocated from now on use the new schemata; with ``reground`` live trees are
+        grounded again too, keeping the running primitives of nodes that still exist.
+        Call it between ticks; from another thread, use :meth:`request_reload`.
+        """
+        from .reloading import reload
+
+        return reload(self, paths, reground)
+
+    def request_reload(self, paths: Iterable[str] | None = None, reground: bool = False) -> None:
+        """Ask a running :meth:`run` for a reload before its next tick. Safe from any thread."""
+        self._reload_request = (list(paths) if paths is not None else None, reground)
+        wake = self.world._wake
+        if wake is not None:
+            wake()
 
     # ------------------------------------------------------------ the tick
 
@@ -901,6 +926,11 @@ class Executive:
                 if deadline is not None and clock.now() >= deadline:
                     timed_out = True
                     break
+                if self._reload_request is not None:
+                    asked, self._reload_request = self._reload_request, None
+                    self.reload(asked[0], asked[1])
+                    if not self.trees:
+                        break
                 self.tick()
                 if self.busy or not self.trees:
                     continue
@@ -967,7 +997,7 @@ class Executive:
             event.clear()
             world._wake = event.set
             try:
-                if not world.dirty:
+                if not world.dirty and self._reload_request is None:
                     event.wait(None if until is None else max(0.0, until - clock.now()))
             finally:
                 world._wake = None
@@ -985,7 +1015,7 @@ class Executive:
 
         world._wake = wake
         try:
-            if not world.dirty:
+            if not world.dirty and self._reload_request is None:
                 timeout = None if until is None else max(0.0, until - clock.now())
                 loop.run_until_complete(asyncio.wait(
                     [*tasks, poked], timeout=timeout, return_when=asyncio.FIRST_COMPLETED))

@@ -15,7 +15,7 @@ __all__ = ["LinePrinter", "format_line"]
 _SHOWN = frozenset({
     EventKind.STATE, EventKind.STARTED, EventKind.CANCELLED, EventKind.FAILED,
     EventKind.RETRY, EventKind.ACCOMPLISHED, EventKind.TREE_FAILED, EventKind.DEALLOCATED,
-    EventKind.ALLOCATED, EventKind.LOOP, EventKind.SENSOR_FAILED,
+    EventKind.ALLOCATED, EventKind.LOOP, EventKind.SENSOR_FAILED, EventKind.RELOADED,
 })
 
 
@@ -29,6 +29,11 @@ def format_line(ev: Event) -> str:
             line += f" (held by {data['holder']})"
     elif ev.kind is EventKind.STARTED and int(data.get("attempt", 1) or 1) > 1:
         line += f" (attempt {data['attempt']})"
+    elif ev.kind is EventKind.RELOADED:
+        files = len(data.get("files", ()))
+        line += f" {files} file(s): " + ("ok" if data.get("ok") else "refused")
+        if data.get("regrounded"):
+            line += f", regrounded {', '.join(data['regrounded'])}"
     elif ev.kind is EventKind.SENSOR_FAILED:
         line += f" {data.get('sensor', '?')}: called again in {data.get('retry_in', 0):g} s"
     return line

@@ -87,7 +87,9 @@ class Repository:
                     raise ConfigurationError(f"{f}: not UTF-8 text ({e.reason})") from None
                 except OSError as e:
                     raise ConfigurationError(f"{f}: cannot read it ({e.strerror})") from None
-        return cls._from_sources(sources)
+        repo = cls._from_sources(sources)
+        repo.paths = tuple(str(p) for p in paths)
+        return repo
 
     @classmethod
     def _from_sources(cls, sources: dict[str, str]) -> Repository:
@@ -107,6 +109,8 @@ class Repository:
         return repo
 
     syntax_failed = False
+    paths: tuple[str, ...] = ()
+    """The files and folders it was collected from (what :meth:`Executive.reload` re-reads)."""
 
     def _index(self) -> None:
         self._duplicates: list[tuple[Schema, Schema]] = []
