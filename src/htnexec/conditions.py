@@ -13,12 +13,14 @@ comparisons false; a boolean never equals a number.
 
 from __future__ import annotations
 
+import math
 import operator
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from .language import (
     And,
+    Arith,
     BoolLit,
     Compare,
     Condition,
@@ -29,6 +31,7 @@ from .language import (
     Ref,
     Var,
     format_condition,
+    format_expr,
     format_value,
     ground,
 )
@@ -36,6 +39,7 @@ from .language import (
 __all__ = [
     "MISSING",
     "CompiledCondition",
+    "CompiledEmphasis",
     "binding",
     "compile_condition",
     "entity_name",
@@ -129,7 +133,7 @@ def _collect_reads(c: Any, index: dict[str, int], out: list[tuple[int | str, str
         base = c.base
         key: int | str = index[base.name] if isinstance(base, Var) else entity_name(base.value)
         out.append((key, c.path[0]))
-    elif isinstance(c, Compare):
+    elif isinstance(c, Compare | Arith):
         _collect_reads(c.left, index, out)
         _collect_reads(c.right, index, out)
     elif isinstance(c, Not):
@@ -210,6 +214,54 @@ def _compile(c: Condition, index: dict[str, int]) -> Fn:
             return lambda d, e, v: all(f(d, e, v) for f in fns)
         return lambda d, e, v: any(f(d, e, v) for f in fns)
     raise TypeError(f"not a condition: {c!r}")
+
+
+class CompiledEmphasis:
+    """An emphasis compiled like a condition: a number for any binding of the parameters.
+
+    A reference the world does not hold, or holds as no finite number, counts 0; so
+    does a division by zero. Booleans are not numbers here.
+    """
+
+    __slots__ = ("_reads", "fn", "source")
+
+    def __init__(self, source: Arith | Const | Ref, params: tuple[str, ...]) -> None:
+        self.source = source
+        index = {p: i for i, p in enumerate(params)}
+        self.fn = _compile_expr(source, index)
+        reads: list[tuple[int | str, str]] = []
+        _collect_reads(source, index, reads)
+        self._reads = tuple(dict.fromkeys(reads))
+
+    def reads(self, ents: Args) -> list[tuple[str, str]]:
+        return [(ents[e] if isinstance(e, int) else e, a) for e, a in self._reads]
+
+    def text(self, params: tuple[str, ...], vals: Args) -> str:
+        return format_expr(ground(self.source, binding(params, vals)))
+
+
+_ARITH: dict[str, Callable[[float, float], float]] = {
+    "+": operator.add, "-": operator.sub, "*": operator.mul,
+    "/": lambda a, b: a / b if b else 0.0,
+}
+
+
+def _number(x: Any) -> float:
+    if x.__class__ is bool or not isinstance(x, int | float):
+        return 0.0
+    x = float(x)
+    return x if math.isfinite(x) else 0.0
+
+
+def _compile_expr(e: Any, index: dict[str, int]) -> Callable[[WorldData, Args, Args], float]:
+    if isinstance(e, Arith):
+        left, right, op = _compile_expr(e.left, index), _compile_expr(e.right, index), _ARITH[e.op]
+        return lambda d, en, v: _number(op(left(d, en, v), right(d, en, v)))
+    if isinstance(e, Const):
+        value = _number(e.value)
+        return lambda d, en, v: value
+    get = _getter(e, index)
+    return lambda d, en, v: _number(get(d, en, v))
 
 
 def compile_condition(c: Condition, params: tuple[str, ...] = ()) -> CompiledCondition:

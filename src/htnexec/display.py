@@ -43,6 +43,9 @@ def node_dict(n: Node) -> dict[str, Any]:
         d["loop"] = n.loop.path
     elif n.children is None and not n.plan.schema.concrete:
         d["expanded"] = False
+    if n.emph is not None:
+        d["emphasis"] = n.emphasis_text
+        d["emphasis_value"] = n.emphasis  # with its ancestors'
     if n.waiting_for is not None:
         d["waiting_for"] = n.waiting_for
     if n.reason and n.failed:
@@ -71,6 +74,8 @@ def _label(n: Node) -> str:
         extra = f" ↺ {n.loop.call}"
     elif n.children is None and not n.plan.schema.concrete:
         extra = " … (grows when enabled)"
+    if n.emph is not None:
+        extra += f"  ⚑ {n.emphasis_text} = {n.emphasis:g}"
     if n.waiting_for:
         extra += f" waiting for {n.waiting_for}"
     if n.failed and n.reason:

@@ -164,6 +164,7 @@ class Executive:
         retries: int = 2,
         keep_finished: int | None = 1000,
         rate: float = 100.0,
+        emphasis_margin: float | None = None,
     ) -> None:
         if not rate > 0:
             raise ValueError(f"rate must be a positive number of ticks per second, not {rate!r}")
@@ -182,6 +183,10 @@ class Executive:
             clock = next((b.clock for b in self.backends if b.clock is not None), None)
         self.clock: Clock = clock if clock is not None else WallClock()
         self.random = random.Random(seed)
+        self.emphasis_margin = emphasis_margin
+        """Pre-empt a running holder for a waiter whose emphasis exceeds its own by more
+        than this (None: never; arbitration alone still favours emphasis)."""
+        self._emphatic = False  # whether any live node has an emphasis
         self.rate = float(rate)
         """Ticks per second on the wall clock when a primitive asks for "the next tick"."""
         self._period = 1.0 / self.rate
@@ -279,6 +284,8 @@ class Executive:
     def _register(self, n: Node) -> None:
         if n.plan.schema.concrete:
             n.prim = self.primitives[n.name]
+        if n.emph is not None:
+            self._emphatic = True
         watch = self._watch
         for key in n.reads():
             lst = watch.get(key)
@@ -429,6 +436,8 @@ class Executive:
                     break
                 n.pre_ok = pre_ok
                 n.post_ok = post_ok
+                if n.emph is not None:
+                    n.emph_own = n.eval_emphasis(data)
                 if post_ok:
                     new = ACCOMPLISHED
                 elif n.failed:
@@ -481,9 +490,13 @@ class Executive:
                     n.post_ok = bool(n.post_fn(data, n.ents, n.vals))
                 except Exception:  # a world value that cannot be tested: false, and said
                     self._condition_failed(n)
+                if n.emph is not None:
+                    n.emph_own = n.eval_emphasis(data)
             for n in batch:
                 if n.alive and n.tree.status == "active":
                     self._refresh(n)
+        if self.emphasis_margin is not None and self._waiting and self._emphatic:
+            self._check_emphasis()
         if self._ended:
             ended, self._ended = self._ended, {}
             for n, outcome in ended.items():
@@ -683,12 +696,17 @@ class Executive:
                 del self._released[r]
                 lst = self._waiting.get(r)
                 if r not in holders and lst:
-                    n = lst.pop(0)
+                    n = lst.pop(self._first_waiter(lst) if self._emphatic else 0)
                     n.waiting_for = None
                     self._ready[n] = None
             if not self._ready:
                 return
-            batch = sorted(self._ready, key=_key) if len(self._ready) > 1 else list(self._ready)
+            if len(self._ready) == 1:
+                batch = list(self._ready)
+            elif self._emphatic:  # the most emphasis first; ties in tree order
+                batch = sorted(self._ready, key=lambda n: (-n.emphasis, _key(n)))
+            else:
+                batch = sorted(self._ready, key=_key)
             self._ready = {}
             woken: list[str] = []
             for n in batch:
@@ -711,6 +729,31 @@ class Executive:
             for r in again:
                 self._released[r] = None
 
+    @staticmethod
+    def _first_waiter(waiters: list[Node]) -> int:
+        """The waiter with the most emphasis (the first in tree order among equals)."""
+        best, top = 0, waiters[0].emphasis
+        for i in range(1, len(waiters)):
+            e = waiters[i].emphasis
+            if e > top:
+                best, top = i, e
+        return best
+
+    def _check_emphasis(self) -> None:
+        """Pre-empt holders that a waiter outranks by more than the margin (opt-in)."""
+        margin = self.emphasis_margin
+        for r, lst in list(self._waiting.items()):
+            holder = self._holders.get(r)
+            if not lst or holder is None or holder.job is None:
+                continue
+            if not holder.job.spec.preemptible:
+                continue
+            rival = lst[self._first_waiter(lst)]
+            mine, theirs = holder.emphasis, rival.emphasis
+            if theirs > mine + margin:  # type: ignore[operator]
+                self._cancel(holder, f"pre-empted by {rival.path} for {r} (emphasis "
+                                     f"{theirs:g} > {mine:g} + margin {margin:g})")
+
     def _start(self, n: Node) -> None:
         spec: PrimitiveSpec = n.prim
         ctx = Context(self, n, spec, n.attempts + 1)
@@ -722,8 +765,10 @@ class Executive:
         self._jobs[n] = job
         self._refresh(n)
         if self._subs:
-            self._emit(EventKind.STARTED, n, primitive=spec.name,
-                       data={"attempt": ctx.attempt, "resources": list(spec.resources)})
+            data = {"attempt": ctx.attempt, "resources": list(spec.resources)}
+            if self._emphatic:
+                data["emphasis"] = n.emphasis
+            self._emit(EventKind.STARTED, n, primitive=spec.name, data=data)
         try:
             result = spec.fn(ctx)
         except TypeError as e:

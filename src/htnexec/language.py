@@ -138,6 +138,20 @@ Condition = BoolLit | Ref | Compare | Not | And | Or
 
 
 @dataclass(frozen=True, slots=True)
+class Arith:
+    """``left OP right`` with OP one of ``+ - * /``, in an emphasis; ``-x`` is ``0 - x``."""
+
+    op: str
+    left: Expr
+    right: Expr
+    span: Span = field(default=NOSPAN, compare=False, repr=False)
+
+
+Expr = Const | Ref | Arith
+"""An emphasis: a number, a reference to a number in the world, or arithmetic on them."""
+
+
+@dataclass(frozen=True, slots=True)
 class Call:
     """A task named with its arguments: ``take(Box)``, ``tidy``."""
 
@@ -155,11 +169,13 @@ class Call:
 
 @dataclass(frozen=True, slots=True)
 class Entry:
-    """One ``(subtask, precondition)`` pair of a schema's subtask list."""
+    """One ``(subtask, precondition[, emphasis])`` of a schema's subtask list."""
 
     call: Call
     pre: Condition
     span: Span = field(default=NOSPAN, compare=False, repr=False)
+    emphasis: Expr | None = None
+    """How much this subtask wants contested resources (None: 0); see docs/executive.md."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,6 +307,21 @@ def format_condition(c: Condition) -> str:
     raise TypeError(f"not a condition: {c!r}")
 
 
+_ARITH_LEVEL = {"+": 1, "-": 1, "*": 2, "/": 2}
+
+
+def format_expr(e: Expr, level: int = 0) -> str:
+    """An emphasis as text, with the parentheses its structure needs and no others."""
+    if isinstance(e, Arith):
+        mine = _ARITH_LEVEL[e.op]
+        # the right operand of - and / binds tighter: a - (b - c) keeps its parentheses
+        text = f"{format_expr(e.left, mine)} {e.op} {format_expr(e.right, mine + 1)}"
+        return f"({text})" if mine < level else text
+    if isinstance(e, Ref):
+        return _format_ref(e)
+    return format_value(e.value)
+
+
 def format_schema(s: Schema) -> str:
     """One schema in canonical form, one entry per line."""
     head = format_call(s.head)
@@ -298,7 +329,9 @@ def format_schema(s: Schema) -> str:
     if not s.entries:
         return f"schema({head}, <>, {post})."
     rows = ",\n".join(
-        f"    ({format_call(e.call)}, {format_condition(e.pre)})" for e in s.entries
+        f"    ({format_call(e.call)}, {format_condition(e.pre)}"
+        + (f", {format_expr(e.emphasis)})" if e.emphasis is not None else ")")
+        for e in s.entries
     )
     return f"schema({head}, <\n{rows}\n>, {post})."
 
@@ -310,7 +343,7 @@ def format_schemata(schemata: list[Schema] | tuple[Schema, ...]) -> str:
 # ---------------------------------------------------------------- grounding
 
 
-def variables(node: Condition | Operand | Call) -> list[Var]:
+def variables(node: Condition | Operand | Call | Arith) -> list[Var]:
     """Every variable a condition, operand or call mentions, in text order."""
     out: list[Var] = []
 
@@ -324,6 +357,9 @@ def variables(node: Condition | Operand | Call) -> list[Var]:
             walk(n.right)
         elif isinstance(n, Not):
             walk(n.operand)
+        elif isinstance(n, Arith):
+            walk(n.left)
+            walk(n.right)
         elif isinstance(n, And | Or):
             for i in n.items:
                 walk(i)
@@ -353,6 +389,8 @@ def ground(node, env: dict[str, Const]):  # type: ignore[no-untyped-def]
         return Compare(node.op, ground(node.left, env), ground(node.right, env), node.span)
     if isinstance(node, Not):
         return Not(ground(node.operand, env), node.span)
+    if isinstance(node, Arith):
+        return Arith(node.op, ground(node.left, env), ground(node.right, env), node.span)
     if isinstance(node, And):
         return And(tuple(ground(i, env) for i in node.items), node.span)
     if isinstance(node, Or):

@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 from .errors import Diagnostic, SchemaSyntaxError, TaskError
 from .language import (
     And,
+    Arith,
     BoolLit,
     Call,
     Compare,
@@ -189,6 +190,10 @@ _TERMINALS = {
     "TRUE": "'true'",
     "FALSE": "'false'",
     "COMPARE": "a comparison",
+    "PLUS": "'+'",
+    "MINUS": "'-'",
+    "STAR": "'*'",
+    "SLASH": "'/'",
     "$END": "the end of the file",
 }
 
@@ -327,6 +332,9 @@ class _Build:
         return _Ref(base, tuple(c[1:]), span)
 
     # conditions
+    eref = ref
+    eattr = attr
+
     def true(self, c: list[Any]) -> BoolLit:
         return _BoolLit(True, self._span(c[0]))
 
@@ -364,7 +372,15 @@ class _Build:
     head = call
 
     def entry(self, c: list[Any]) -> Entry:
-        return _Entry(c[0], c[1], c[0].span)
+        return _Entry(c[0], c[1], c[0].span, c[2] if len(c) > 2 else None)
+
+    def arith(self, c: list[Any]) -> Arith:
+        left, op, right = c
+        return Arith(str(op), left, right, self._span(op))
+
+    def minus(self, c: list[Any]) -> Arith:
+        op, operand = c
+        return Arith("-", Const(0), operand, self._span(op))
 
     def subtasks(self, c: list[Any]) -> tuple[Entry, ...]:
         return tuple([x for x in c if type(x) is Entry])
@@ -432,7 +448,7 @@ _TOKEN_RE = re.compile(
      (?P<call>(?!(?:and|or|not|true|false|schema)\()[a-z][A-Za-z0-9_]*{_ARGS})
     |(?P<word>{_IDENT}(?:{_B}\.{_B}{_IDENT})*)
     |(?P<number>[+-]?(?:\d+(?:\.\d+)?|\.\d+)(?:[eE][+-]?\d+)?)
-    |(?P<op>==|!=|<=|>=|&&|\|\||[(),.<>&|!∧∨¬⟨⟩])
+    |(?P<op>==|!=|<=|>=|&&|\|\||[(),.<>&|!∧∨¬⟨⟩+\-*/])
     |(?P<string>"(?:\\.|[^"\\\n])*")
     )""",
     re.VERBOSE,
@@ -450,14 +466,19 @@ _OPERATORS: dict[str, tuple[str, ...]] = {
     "&": ("AND",), "&&": ("AND",), "∧": ("AND",),
     "|": ("OR",), "||": ("OR",), "∨": ("OR",),
     "!": ("NOT",), "¬": ("NOT",),
+    "+": ("PLUS",), "-": ("MINUS",), "*": ("STAR",), "/": ("SLASH",),
 }
+
+
+_ARITH_TERMS = frozenset({"PLUS", "MINUS", "STAR", "SLASH"})
 
 
 class _Tok:
     """What lark's ``Token`` offers the transformer, at a fraction of its cost.
 
     Only the terminals whose text or position the transformer uses (VAR, NAME,
-    NUMBER, STRING, TRUE, FALSE, NOT, COMPARE) shift as tokens; the rest as None.
+    NUMBER, STRING, TRUE, FALSE, NOT, COMPARE and the arithmetic operators) shift as
+    tokens; the rest as None.
     """
 
     __slots__ = ("column", "end_column", "end_line", "line", "type", "value")
@@ -646,7 +667,7 @@ def _drive(text: str, tables: _Tables, file: str) -> Any:
             if known is None:
                 raise _Reject(schema_starts[0])
             term, act = known
-            if term == "COMPARE" or term == "NOT":
+            if term == "COMPARE" or term == "NOT" or term in _ARITH_TERMS:
                 pos = m.start(kind)
                 line = bisect_right(line_starts, pos)
                 tok = _Tok(term, value, line, pos - line_starts[line - 1] + 1)
@@ -659,7 +680,7 @@ def _drive(text: str, tables: _Tables, file: str) -> Any:
         elif kind == "word":
             value = m.group(kind)
             if "." in value:  # a reference: Box.taken, cell.t2.free
-                goto = acts.get("ref")
+                goto = acts.get("ref") or acts.get("eref")
                 base = value[:value.index(".")].strip()
                 kw = keywords.get(base)
                 if goto is None or (kw is not None and kw[0] in acts):

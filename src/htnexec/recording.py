@@ -155,6 +155,8 @@ def _json_default(o: object) -> Any:
 
 def _describe(n: Node, ex: Executive) -> dict[str, Any]:
     d: dict[str, Any] = {"kind": n.kind, "pre": n.pre_text, "post": n.post_text}
+    if n.emph is not None:
+        d["emphasis"] = n.emphasis_text
     if n.loop is not None:
         d["loop"] = n.loop.path
     if n.concrete:
@@ -226,8 +228,21 @@ class ReplayNode:
     """A node rebuilt from a log: what the live view draws, nothing it executes."""
 
     __slots__ = (
-        "call", "children", "concrete", "failed", "kind_known", "loop", "parent", "path",
-        "post_text", "pre_text", "reason", "resources", "state", "waiting_for",
+        "call",
+        "children",
+        "concrete",
+        "emphasis_text",
+        "failed",
+        "kind_known",
+        "loop",
+        "parent",
+        "path",
+        "post_text",
+        "pre_text",
+        "reason",
+        "resources",
+        "state",
+        "waiting_for",
     )
 
     def __init__(self, path: str, call: str, parent: ReplayNode | None) -> None:
@@ -245,6 +260,7 @@ class ReplayNode:
         self.failed = False
         self.waiting_for: str | None = None
         self.resources: tuple[str, ...] = ()
+        self.emphasis_text: str | None = None
 
     def walk(self) -> Iterator[ReplayNode]:
         stack = [self]
@@ -260,6 +276,8 @@ class ReplayNode:
             self.kind_known = True
         if d.get("loop"):
             self.loop = split_path(str(d["loop"]))[-1]
+        if d.get("emphasis"):
+            self.emphasis_text = str(d["emphasis"])
         self.pre_text = d.get("pre", self.pre_text)
         self.post_text = d.get("post", self.post_text)
         if d.get("resources"):

@@ -11,8 +11,9 @@ import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from .conditions import CompiledCondition
+from .conditions import CompiledCondition, CompiledEmphasis
 from .errors import (
     ConfigurationError,
     Diagnostic,
@@ -21,7 +22,7 @@ from .errors import (
     SchemaSyntaxError,
     TaskError,
 )
-from .language import And, BoolLit, Call, Compare, Const, Not, Or, Ref, Schema, Span, Var
+from .language import And, Arith, BoolLit, Call, Compare, Const, Not, Or, Ref, Schema, Span, Var
 from .parser import _no_gc, parse_call, parse_schemata
 
 __all__ = ["Repository", "SchemaPlan"]
@@ -40,6 +41,7 @@ class SchemaPlan:
     pres: list[CompiledCondition]
     child_args: list[tuple[int | Const, ...]]
     children: list[Schema | None] = field(default_factory=list)
+    emphases: list[CompiledEmphasis | None] = field(default_factory=list)
 
 
 class Repository:
@@ -199,7 +201,10 @@ class Repository:
                         call.span,
                         self._suggest(call.name),
                     ))
-            for node, what in ((call, "subtask"), (e.pre, "the precondition of")):
+            parts: tuple[tuple[Any, str], ...] = ((call, "subtask"), (e.pre, "the precondition of"))
+            if e.emphasis is not None:
+                parts += ((e.emphasis, "the emphasis of"),)
+            for node, what in parts:
                 for v in _unbound(node, params):
                     out.append(self._unbound_diag(s, params, v, f"{what} {call.name}"))
         for v in _unbound(s.post, params):
@@ -302,6 +307,8 @@ class Repository:
                 [CompiledCondition(e.pre, params) for e in schema.entries],
                 child_args,
                 [self.schemata.get(e.call.signature) for e in schema.entries],
+                [None if e.emphasis is None else CompiledEmphasis(e.emphasis, params)
+                 for e in schema.entries],
             )
             self._plans[schema.signature] = plan
         return plan
@@ -349,7 +356,7 @@ def _unbound(node: object, params: dict[str, Var]) -> list[Var]:
             stack.extend(reversed(n.items))  # type: ignore[attr-defined]
         elif t is Not:
             stack.append(n.operand)  # type: ignore[attr-defined]
-        elif t is Compare:
+        elif t is Compare or t is Arith:
             stack.extend((n.right, n.left))  # type: ignore[attr-defined]
         elif t is Call:
             stack.extend(reversed(n.args))  # type: ignore[attr-defined]

@@ -21,7 +21,7 @@ import itertools
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
-from .conditions import CompiledCondition, entity_name
+from .conditions import CompiledCondition, CompiledEmphasis, entity_name
 from .language import Call, Const, Schema, format_call
 
 if TYPE_CHECKING:
@@ -65,6 +65,8 @@ class Node:
         "alive",
         "attempts",
         "children",
+        "emph",
+        "emph_own",
         "ents",
         "failed",
         "index",
@@ -95,6 +97,7 @@ class Node:
         plan: SchemaPlan,
         vals: tuple[Any, ...],
         pre: CompiledCondition | None,
+        emph: CompiledEmphasis | None = None,
     ) -> None:
         self.tree = tree
         self.parent = parent
@@ -110,6 +113,8 @@ class Node:
         # The compiled closures themselves, one attribute away for the hot loops.
         self.pre_fn = pre.fn if pre is not None else None
         self.post_fn = plan.post.fn
+        self.emph = emph  # the edge's emphasis (None: 0), and its value at the last evaluation
+        self.emph_own = 0.0
         self.order: tuple[int, ...] = (*parent.order, index) if parent is not None else ()
         self.children: list[Node] | None = None
         self.loop: Node | None = None
@@ -222,11 +227,42 @@ class Node:
             return False
 
     def reads(self) -> list[tuple[str, str]]:
-        """The world keys this node's own conditions read (pre on its edge, and post)."""
+        """The world keys this node's own conditions read (pre and emphasis on its edge,
+        and post)."""
         keys = self.plan.post.reads(self.ents)
-        if self.pre is not None and self.parent is not None:
-            keys = self.pre.reads(self.parent.ents) + keys
+        if self.parent is not None:
+            if self.pre is not None:
+                keys = self.pre.reads(self.parent.ents) + keys
+            if self.emph is not None:
+                keys = self.emph.reads(self.parent.ents) + keys
         return keys
+
+    @property
+    def emphasis(self) -> float:
+        """Its edge's emphasis plus its parent's (the whole path from the root)."""
+        total, n = 0.0, self
+        while n is not None:
+            total += n.emph_own
+            n = n.parent
+        return total
+
+    @property
+    def emphasis_text(self) -> str | None:
+        """The edge's emphasis, grounded, as written (None when it has none)."""
+        if self.emph is None or self.parent is None:
+            return None
+        return self.emph.text(self.parent.plan.schema.params, self.parent.vals)
+
+    def eval_emphasis(self, data: Any) -> float:
+        """The edge's own emphasis in ``data`` (0 without one, or when it cannot be computed)."""
+        emph = self.emph
+        if emph is None:
+            return 0.0
+        p = self.parent
+        try:
+            return emph.fn(data, p.ents, p.vals)  # type: ignore[union-attr]
+        except Exception:
+            return 0.0
 
     def static_state(self) -> NodeState:
         """The state rule of docs/executive.md, from pre_ok/post_ok and the parent's state."""
@@ -272,7 +308,7 @@ class Tree:
             pre = plan.pres[k]
             # An edge that is always true needs no evaluation: store it as "no condition".
             child = Node(self, node, k, self.repo.plan(child_schema), vals,
-                         None if pre.constant is True else pre)
+                         None if pre.constant is True else pre, plan.emphases[k])
             sig = child_schema.signature
             for anc in child.ancestors():
                 if anc.plan.schema.signature == sig:
@@ -336,6 +372,7 @@ class Tree:
             n = stack.pop()
             n.pre_ok = n.eval_pre(data)
             n.post_ok = n.eval_post(data)
+            n.emph_own = n.eval_emphasis(data)
             n.state = n.static_state()
             if n.children is None and n.loop is None and n.state is ENABLED:
                 self.grow(n)

@@ -455,6 +455,9 @@ class LiveView:
         t.append(("↺ " if info.loop else "● " if info.concrete else "○ "), style)
         t.append(info.call, f"{style} bold" if info.concrete else f"{style} italic")
         t.append("  " + name, style)
+        emph = _emphasis_label(n)
+        if emph:
+            t.append(emph, "dim")
         if state is NodeState.RUNNING and not row.tree.finished:
             job = getattr(n, "job", None)  # a live node knows exactly when it started
             t0 = getattr(job, "started", None)
@@ -660,6 +663,14 @@ def _focus_matcher(pattern: str | None) -> Callable[[str], bool] | None:
         return lambda s: pattern in s
     compiled = re.compile(fnmatch.translate(pattern))
     return lambda s: compiled.match(s) is not None
+
+
+def _emphasis_label(n: Any) -> str:
+    """`` ⚑0.7`` for a node with an emphasis (live: its value now; replayed: as written)."""
+    if getattr(n, "emph", None) is not None:
+        return f" ⚑{n.emphasis:g}"
+    text = getattr(n, "emphasis_text", None)
+    return f" ⚑{clean(str(text))}" if text else ""
 
 
 def _short(path: str) -> str:

@@ -46,7 +46,7 @@ def test_a_diagnostic_shows_file_line_column_hint_and_caret():
     assert (d.line, d.column) == (2, 9)
     assert d.format() == (
         "tasks/bad.schema:2:9: error: unexpected '='; "
-        "expected ')', '.', 'and', 'or' or a comparison\n"
+        "expected ')', ',', '.', 'and', 'or' or a comparison\n"
         "  hint: use '==' to compare values (a single '=' is not an operator)\n"
         "      X.a = 1).\n"
         "          ^"
