@@ -95,6 +95,13 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("--step", action="store_true",
                     help="one event at a time: Enter for the next, c to continue, q to quit")
     _view_options(rp)
+
+    im = sub.add_parser("import-seed", help="translate a SEED long-term memory (Prolog) into "
+                        "a .schema file (docs/seed.md)")
+    im.add_argument("file", metavar="FILE.prolog", help="the SEED long-term memory to translate")
+    im.add_argument("-o", "--output", metavar="OUT.schema",
+                    help="write the schemata there (default: standard output); exit 0 clean, "
+                         "1 with warnings, 2 for a file that is not SEED's format")
     return p
 
 
@@ -121,7 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        return int(globals()[f"_cmd_{args.command}"](args))
+        return int(globals()[f"_cmd_{args.command.replace('-', '_')}"](args))
     except SchemaError as e:
         print(e.format(caret=True), file=sys.stderr)
         return 1
@@ -334,6 +341,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from .recording import replay
 
     return replay(args.log, speed=args.speed, at=args.at, step=args.step, **_view_kwargs(args))
+
+
+# ---------------------------------------------------------------- import-seed
+
+
+def _cmd_import_seed(args: argparse.Namespace) -> int:
+    from .seed_import import run_import
+
+    return run_import(args.file, args.output)
 
 
 if __name__ == "__main__":
