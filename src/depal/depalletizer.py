@@ -452,7 +452,7 @@ class Depalletizer:
             if target is not None:  # asked while looking for its place
                 backend.record(box).target = target
                 world.set(box, "target", target)
-            tree = ctx.executive.allocate(f"store({box})")
+            tree = ctx.executive.allocate("store", box)  # quoted if the id needs it
             self.current = (box, tree)
             world.set(pallet, "current", box)
             world.set(pallet, "storing", True)

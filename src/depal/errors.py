@@ -7,9 +7,11 @@ CLI can print it without a traceback.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
+
+from htnexec.jsonfile import JsonInputError
+from htnexec.jsonfile import read_json as _read_json
 
 __all__ = ["DataError", "DepalError", "read_json"]
 
@@ -36,16 +38,8 @@ class DataError(DepalError, ValueError):
 
 def read_json(path: str | Path) -> Any:
     """The decoded JSON of a file; :class:`DataError` (without the file name) when it cannot
-    be read or is not UTF-8 JSON, saying where."""
+    be read or is not UTF-8 JSON within bounds, saying where (htnexec's one JSON reader)."""
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise DataError("not UTF-8 text") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise DataError(
-            f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
-        ) from None
+        return _read_json(path)
+    except JsonInputError as exc:
+        raise DataError(exc.detail) from None

@@ -31,7 +31,7 @@ from depal.cell.robot import CellRobot
 from depal.cell.world import Cell
 from depal.depalletizer import PALLET_ENTITY, Depalletizer, Exchange, ScheduledRequest
 from depal.errors import DataError, DepalError
-from depal.logistics.database import LogisticsDB
+from depal.logistics.database import DatabaseInUse, LogisticsDB, LogisticsError
 from depal.primitives import BoxRecord, KR60Backend
 from depal.selection.generator import PalletSpec, generate_pallet
 from depal.selection.pallet import Pallet
@@ -223,27 +223,79 @@ class DepalletizingRun:
             log.warning("%s", text)
 
     def _open_db(self) -> LogisticsDB:
+        """The run's database, held for this run alone (docs/logistics.md, "One run per
+        database"): a file is opened (made, when missing or empty, unless resuming), then
+        its lease taken before anything is written; a live run holding it raises
+        :class:`~depal.logistics.database.DatabaseInUse`."""
         cfg = self.config
         if cfg.db is None:
             if cfg.resume:
                 raise RunError("--resume needs --db FILE: the database the run was recorded in")
-            return LogisticsDB()
+            return LogisticsDB()  # in memory: no other process can open it
         if cfg.resume and not Path(cfg.db).is_file():
             raise RunError(f"{cfg.db}: no such database, nothing to resume")
-        return LogisticsDB(cfg.db)
+        try:
+            db = LogisticsDB(cfg.db, mode="existing" if cfg.resume else "create")
+        except LogisticsError as exc:
+            raise RunError(f"{cfg.db}: {exc}") from None
+        try:
+            taken = db.acquire_lease("depal run")
+        except DatabaseInUse:
+            db.close()
+            raise
+        except LogisticsError as exc:
+            db.close()
+            raise RunError(f"{cfg.db}: {exc}") from None
+        except BaseException:
+            db.close()
+            raise
+        if taken is not None:
+            self._warn(f"{cfg.db}: took over from {taken.describe()}, which ended without "
+                       f"releasing the database ({taken.stale()})")
+        return db
+
+    def _check_rows(self, resume: bool) -> None:
+        """Damaged rows (docs/logistics.md, "Bad rows"): a run refuses what it cannot go on
+        safely without (the catalogue; on --resume the manifest, where a stored case went,
+        the recorded settings it reuses), naming each row; other rows are skipped, each
+        with a warning."""
+        cfg = self.config
+        needed = {"seed", "w", "read_chance", "sim_time", "pallet"}
+        if cfg.speed is None:
+            needed.add("speed")
+        if cfg.fault_drop is None:
+            needed.add("fault_drop")
+        refuse, skip = [], []
+        for problem in self.db.problems():
+            if problem.table == "products" or (resume and (
+                    problem.table == "manifest"
+                    or (problem.table == "stored" and {"box", "location"} & set(problem.columns))
+                    or (problem.table == "run" and problem.key.strip("'") in needed))):
+                refuse.append(problem)
+            else:
+                skip.append(problem)
+        if refuse:
+            what = "resume" if resume else "run"
+            raise DataError([f"{cfg.db}: {p}" for p in refuse] + [
+                f"{cfg.db}: cannot {what} safely with these rows damaged (fix or delete them, "
+                "or use a new database)"])
+        for problem in skip:
+            self._warn(f"{cfg.db}: {problem} (skipped)")
 
     def _setup(self, cfg: RunConfig, on_event: Callable[[Event], Any] | None) -> None:
         db = self.db
+        if cfg.db is not None:
+            self._check_rows(cfg.resume)
         if db.product_count() == 0:
             db.load_catalogue()
-        info = db.run_info()
         stored_before = db.stored_ids() if db.has_manifest() else set()
         if cfg.resume:
             if cfg.pallet is not None:
                 raise RunError("--resume continues the recorded pallet: give no other pallet")
             if not db.has_manifest():
                 raise RunError(f"{cfg.db}: no pallet recorded, nothing to resume")
-            manifest = db.manifest()
+            manifest = self._recorded_manifest()
+            info = db.run_info(problems=[])  # damaged rows it needs were refused above
             cfg.seed = int(info.get("seed", cfg.seed))
             cfg.w = float(info.get("w", cfg.w))
             cfg.read_chance = float(info.get("read_chance", cfg.read_chance))
@@ -261,7 +313,7 @@ class DepalletizingRun:
                     "already: continue it with --resume, or use a new database"
                 )
             if cfg.pallet is None and db.has_manifest():
-                manifest = db.manifest()  # imported with `depal db import-manifest`
+                manifest = self._recorded_manifest()  # imported with `depal db import-manifest`
                 cfg.pallet_source = cfg.pallet_source or f"the manifest in {cfg.db}"
             else:
                 manifest = cfg.pallet or builtin_pallet(cfg.seed, cfg.boxes)
@@ -317,6 +369,13 @@ class DepalletizingRun:
                                    seed=cfg.seed)
         if on_event is not None:
             self.executive.subscribe(on_event)
+
+    def _recorded_manifest(self) -> Pallet:
+        """The pallet recorded in the database; a damaged manifest row is refused, named."""
+        try:
+            return self.db.manifest()
+        except LogisticsError as exc:
+            raise RunError(f"{self.config.db}: {exc}") from None
 
     def _check_catalogue(self, layout: CellLayout) -> None:
         """Every location the catalogue names is a compartment the arm can fill."""
@@ -383,6 +442,8 @@ class DepalletizingRun:
         stopped: list[str] = []
 
         def until() -> bool:
+            if self.db.lease_lost:  # another run took the database over: write no more
+                return True
             if cfg.gui:  # pace the window to real time
                 ahead = (self.clock.now() - self.start_time) - (time.perf_counter() - wall0)
                 if ahead > 0:
@@ -406,6 +467,9 @@ class DepalletizingRun:
         except KeyboardInterrupt:
             self.db.set_run(status="interrupted", sim_time=round(self.clock.now(), 6))
             raise
+        if self.db.lease_lost:
+            raise RunError(f"{cfg.db}: stopped: this run no longer holds the database "
+                           f"({self.db.lease_lost}); what it stored is recorded")
         if result.stalled and ex.trees:
             stopped.append("the executive stalled")
             self._warn("the executive stalled with tasks left: " + ", ".join(result.remaining))
@@ -465,9 +529,13 @@ class DepalletizingRun:
         return out
 
     def close(self) -> None:
-        self.executive.close()
-        self.cell.close()
-        self.db.close()
+        """Close the executive and the cell, then the database (releasing its lease) even
+        when one of them fails."""
+        try:
+            self.executive.close()
+            self.cell.close()
+        finally:
+            self.db.close()
 
     def __enter__(self) -> DepalletizingRun:
         return self

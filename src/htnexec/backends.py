@@ -104,8 +104,8 @@ class Host(Protocol):
     clock: Clock
     random: random.Random
 
-    def allocate(self, task: str) -> Tree:
-        """Allocate ``task`` as a new live tree (a primitive may start more work)."""
+    def allocate(self, task: str, *args: object) -> Tree:
+        """Allocate ``task`` (or the task named so, with ``args``) as a new live tree."""
         ...
 
 

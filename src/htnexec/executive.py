@@ -40,6 +40,7 @@ from .backends import Backend, Context, PrimitiveSpec, resolve_backends, signatu
 from .clock import Clock, WallClock
 from .errors import BackendError
 from .events import Event, EventKind
+from .language import Call, Const, format_call
 from .repository import Repository
 from .stall import Blocker, blockers
 
@@ -237,8 +238,15 @@ class Executive:
 
     # ------------------------------------------------------------ allocation
 
-    def allocate(self, task: str) -> Tree:
-        """Ground ``task`` (like ``"store(b1)"``) into a live tree; usable at any time."""
+    def allocate(self, task: str, *args: object) -> Tree:
+        """Ground ``task`` (like ``"store(b1)"``) into a live tree; usable at any time.
+
+        With ``args``, ``task`` is the name and they are its arguments, as values:
+        ``allocate("store", "b-1")`` grounds ``store("b-1")``, quoting what the
+        language cannot write bare (an id with a dash, a space, a capital).
+        """
+        if args:
+            task = format_call(Call(task, tuple(Const(a) for a in args)))
         tree = Tree(self.repo, task, next(self._ids))
         self._check_primitives(tree)
         tree.grow_eager()

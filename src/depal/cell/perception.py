@@ -46,6 +46,7 @@ from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
 from depal.cell.frames import Pose
 from depal.cell.knowledge import Believed, Knowledge, products
 from depal.selection.cases import Box
+from depal.selection.limits import MAX_HEIGHT, MAX_SIDE, MIN_SIDE
 
 if TYPE_CHECKING:
     from depal.cell.world import Cell
@@ -408,8 +409,7 @@ class VisionSystem:
         if len(low) < 5:
             return False
         cam = look.camera
-        # where the image shows what lies 2 cm under each of them (straight down in the
-        # world: on a side face the image's own "down" runs along the face)
+        # where the image shows what lies 2 cm under each (straight down in the world)
         uv, _ = cam.project(low - np.array([0.0, 0.0, 0.02]))
         ui = np.rint(uv[:, 0]).astype(int)
         vi = np.rint(uv[:, 1]).astype(int)
@@ -521,10 +521,10 @@ class VisionSystem:
             centre_xy, yaw, ext = fit.center_xy, fit.yaw, fit.footprint
         corners = rect_corners(centre_xy, yaw, np.maximum(ext - 0.02, 0.0))
         bottom = self._support(seg.id, fit, corners, fits)
-        height = max(fit.top_z - bottom, MIN_CASE_HEIGHT)
-        if self.tallest is not None:  # no case of this pallet is taller
-            height = min(height, self.tallest)
+        tallest = MAX_HEIGHT if self.tallest is None else self.tallest  # none is taller
+        height = min(max(fit.top_z - bottom, MIN_CASE_HEIGHT), tallest, MAX_HEIGHT)
         yaw, ext = canonical(yaw, ext)
+        ext = np.clip(ext, MIN_SIDE, MAX_SIDE)  # a sliver, or cases seen as one: a case's bounds
         return Box(id=seg.id, size=(float(ext[0]), float(ext[1]), height),
                    center=(float(centre_xy[0]), float(centre_xy[1]), fit.top_z - height / 2),
                    yaw=yaw)

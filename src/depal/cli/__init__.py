@@ -8,7 +8,6 @@ the stable format documented in docs/. Heavy imports (matplotlib) happen inside 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -176,7 +175,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     data = pallet.model_dump(exclude_none=True, exclude_defaults=True)
     if args.out:
         write_json(data, args.out)
-        console().print(f"{args.out}: {len(pallet.boxes)} boxes (seed {args.seed})")
+        console().print(f"{args.out}: {len(pallet.boxes)} boxes (seed {args.seed})",
+                        markup=False, emoji=False)
     else:
         write_json(data, "-")
     return 0
@@ -240,8 +240,9 @@ def _packaged_case2() -> Any:
     from importlib.resources import files
 
     from depal.selection.pallet import parse_pallet
+    from htnexec.jsonfile import parse_json
 
-    data = json.loads(files("depal").joinpath("data/case2.json").read_text(encoding="utf-8"))
+    data = parse_json(files("depal").joinpath("data/case2.json").read_bytes(), "case2.json")
     return parse_pallet(data)
 
 
@@ -274,7 +275,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from depal.experiments.plots import plot_priority
 
     plot_priority(args.out)
-    console().print(f"wrote {args.out}")
+    console().print(f"wrote {args.out}", markup=False, emoji=False)
     return 0
 
 

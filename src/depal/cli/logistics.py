@@ -66,20 +66,27 @@ def add_logistics_commands(commands: Any) -> None:
     _db_option(request)
 
 
-def _open(path: str, *, create: bool = False) -> LogisticsDB:
+def _open(path: str, mode: str) -> LogisticsDB:
+    """The database as the command may use it: ``create`` for ``db init`` only, ``write``
+    (a depal database, its schema as it is) or ``read`` (read-only); see docs/logistics.md,
+    "What opens a database"."""
     from depal.logistics.database import LogisticsDB
 
-    return LogisticsDB(path, create=create)
+    return LogisticsDB(path, mode=mode)
 
 
 def _refusals(handler: Callable[[argparse.Namespace], int]) -> Callable[[argparse.Namespace], int]:
-    """Turn a :class:`LogisticsError` into ``FILE: why`` on stderr and exit status 1."""
+    """Turn a :class:`LogisticsError` into ``FILE: why`` on stderr and exit status 1 (a
+    database a live run holds: ``depal: error: FILE is in use by depal run (…)``)."""
 
     def run(args: argparse.Namespace) -> int:
-        from depal.logistics.database import LogisticsError
+        from depal.logistics.database import DatabaseInUse, LogisticsError
 
         try:
             return handler(args)
+        except DatabaseInUse as exc:
+            print(f"depal: error: {exc}", file=sys.stderr)
+            return 1
         except LogisticsError as exc:
             print(f"{args.db}: {exc}", file=sys.stderr)
             return 1
@@ -89,12 +96,15 @@ def _refusals(handler: Callable[[argparse.Namespace], int]) -> Callable[[argpars
 
 
 def _cmd_init(args: argparse.Namespace) -> int:
-    with _open(args.db, create=True) as db:
-        try:
+    from depal.logistics.database import read_catalogue
+
+    try:
+        read_catalogue(args.catalogue)  # a bad catalogue makes no database
+        with _open(args.db, "create") as db:
             loaded = db.load_catalogue(args.catalogue)
-        except DataError as exc:
-            raise DataError([f"{args.catalogue}: {p}" for p in exc.problems]) from None
-        total = db.product_count()
+            total = db.product_count()
+    except DataError as exc:
+        raise DataError([f"{args.catalogue}: {p}" for p in exc.problems]) from None
     source = args.catalogue or "the default catalogue"
     print(f"{args.db}: ready; {loaded} products loaded from {source} ({total} in all)")
     return 0
@@ -107,7 +117,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
         pallet = load_pallet(args.manifest)
     except DataError as exc:
         raise DataError([f"{args.manifest}: {p}" for p in exc.problems]) from None
-    with _open(args.db) as db:
+    with _open(args.db, "write") as db:
         warnings = db.import_manifest(pallet, replace=args.replace)
         pending = len(db.pending())
     for warning in warnings:
@@ -120,62 +130,94 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
+    """What is stored, requested and pending; a damaged row is marked in the tables and
+    named on stderr, one line each (``FILE: stored row 3 (box 'b1'): time 'x' is not a
+    number``), and the exit status is then 1."""
     from htnexec.output import console, write_json
 
-    with _open(args.db) as db:
-        view = db.show()
-        run = db.run_info()
-        targets = {b.id: db.target_for(b.barcode or "") for b in _boxes(db)}
+    with _open(args.db, "read") as db:
+        view = db.view()
+        data = db.show(view)
     if args.json:
-        write_json(view, "-")
+        write_json(data, "-")
     else:
-        _print_show(console(), args.db, view, run, targets)
-    return 0
+        _print_show(console(), args.db, view)
+    for problem in view["problems"]:
+        print(f"{args.db}: {problem}", file=sys.stderr)
+    return 1 if view["problems"] else 0
 
 
-def _boxes(db: LogisticsDB) -> list[Any]:
-    return db.manifest().boxes if db.has_manifest() else []
+def _seconds(value: object) -> str:
+    from depal.logistics.rows import shown
+
+    if value is None:
+        return "—"
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return f"{value:.1f}"
+    return shown(value)
 
 
-def _seconds(value: float | None) -> str:
-    return "—" if value is None else f"{value:.1f}"
+def _cell(value: object, empty: str = "—") -> Any:
+    from depal.display import literal
+    from depal.logistics.rows import shown
+
+    return literal(empty if value is None else shown(value))
 
 
-def _print_show(
-    console: Any, path: str, view: dict[str, Any], run: dict[str, Any],
-    targets: dict[str, str | None],
-) -> None:
+def _print_show(console: Any, path: str, view: dict[str, Any]) -> None:
     from rich.table import Table
 
-    total = len(view["stored"]) + len(view["pending"])
-    console.print(f"[bold]{path}[/]: {len(view['stored'])} of {total} cases stored")
-    if run:
-        console.print("run: " + ", ".join(f"{k} {v}" for k, v in run.items()))
+    from depal.display import literal
+    from depal.logistics.rows import shown
+
+    bad = "✗"  # marks a damaged row; what is wrong is on stderr
+    total = view["total"]
+    console.print(literal((path, "bold"), f": {len(view['stored'])} of {total} cases stored"))
+    lease = view["lease"]
+    if lease is not None:
+        stale = lease.stale()
+        console.print(literal(f"in use by {lease.describe()}" if stale is None else
+                              f"not released by {lease.describe()}: {stale}"))
+    if view["run"]:
+        console.print(literal("run: " + ", ".join(
+            f"{shown(k)} " + (bad if problem is not None else
+                              shown(v) if isinstance(v, str) else str(v))
+            for k, v, problem in view["run"])))
     if view["stored"]:
         stored = Table(title="stored", title_justify="left")
         for column in ("#", "box", "barcode", "location", "time (s)"):
             stored.add_column(column, justify="right" if column in ("#", "time (s)") else "left")
-        for k, row in enumerate(view["stored"], 1):
-            stored.add_row(
-                str(k), row["id"], row["barcode"] or "—", row["location"], _seconds(row["time"])
-            )
+        for k, (_, raw, problem) in enumerate(view["stored"], 1):
+            _, box, barcode, location, when = raw
+            stored.add_row(f"{bad} {k}" if problem else str(k), _cell(box), _cell(barcode),
+                           _cell(location), literal(_seconds(when)),
+                           style="red" if problem else None)
         console.print(stored)
     if view["requests"]:
         requests = Table(title="requests", title_justify="left")
         for column in ("box", "priority", "made (s)", "met (s)"):
             requests.add_column(column, justify="left" if column == "box" else "right")
-        for row in view["requests"]:
-            met = "open" if row["met"] is None else _seconds(row["met"])
-            made = "not yet seen" if row["made"] is None else _seconds(row["made"])
-            requests.add_row(row["box"], f"{row['priority']:g}", made, met)
+        for _, raw, problem in view["requests"]:
+            _, box, _, priority, made, met = raw
+            p = f"{priority:g}" if isinstance(priority, float | int) and not isinstance(
+                priority, bool) else shown(priority)
+            requests.add_row(literal(f"{bad} " if problem else "", shown(box)), literal(p),
+                             literal("not yet seen" if made is None else _seconds(made)),
+                             literal("open" if met is None else _seconds(met)),
+                             style="red" if problem else None)
         console.print(requests)
     if view["pending"]:
-        names = [f"{b}→{targets.get(b) or '?'}" for b in view["pending"]]
-        console.print(f"pending ({len(names)}): " + "  ".join(names))
+        targets = view["targets"]
+        names = [f"{shown(b)}→{shown(targets[b]) if targets.get(b) else '?'}"
+                 for b in view["pending"]]
+        console.print(literal(f"pending ({len(names)}): " + "  ".join(names)))
     elif total:
         console.print("pending: none, the pallet is done")
     else:
         console.print("no pallet recorded")
+    if view["problems"]:
+        console.print(literal((f"{len(view['problems'])} damaged rows ({bad}): each is named "
+                               "on stderr", "red")))
 
 
 def _cmd_db(args: argparse.Namespace) -> int:
@@ -185,7 +227,7 @@ def _cmd_db(args: argparse.Namespace) -> int:
 
 def _cmd_request(args: argparse.Namespace) -> int:
     priority = args.priority
-    with _open(args.db) as db:
+    with _open(args.db, "write") as db:
         box = db.request(args.box, priority)
     asked = "" if box == args.box else f" (barcode {args.box})"
     print(f"{args.db}: requested {box}{asked} with priority {priority:g}")

@@ -208,9 +208,10 @@ class _Printer:
         mode = "PyBullet window" if cfg.gui else "headless"
         self.console.print(
             f"depal run: {len(job.pallet.boxes)} boxes, {cfg.pallet_source}{before}, "
-            f"speed {job.speed}, {mode}", markup=False)
+            f"speed {job.speed}, {mode}", markup=False, emoji=False)
         for text in job.warnings:
-            self.console.print(f"warning: {text}", markup=False)
+            # one line each, never wrapped (a damaged database row is named on one line)
+            self.console.print(f"warning: {text}", markup=False, emoji=False, soft_wrap=True)
 
     def stored(self, rec: BoxRecord, job: DepalletizingRun) -> None:
         self.count += 1
@@ -218,11 +219,13 @@ class _Printer:
                 f"-> {rec.target:<11} {rec.grasp:<10} {rec.recognised_by:<7} "
                 f"cycle {rec.cycle_s or 0:6.1f} s  takes {rec.attempts}")
         style = "green" if self.console.is_terminal else None
-        self.console.print(line, markup=False, style=style)
+        self.console.print(line, markup=False, emoji=False, style=style)
 
     def summary(self, s: RunSummary) -> None:
         from rich import box
         from rich.table import Table
+
+        from depal.display import literal
 
         c = self.console
         table = Table(box=box.SIMPLE_HEAD, title="depal run", title_justify="left")
@@ -231,26 +234,27 @@ class _Printer:
                               ("cycle s", "right"), ("plan s", "right"), ("takes", "right")):
             table.add_column(name, justify=justify)  # type: ignore[arg-type]
         for k, r in enumerate(s.per_box, 1):
-            table.add_row(str(k), r.id, r.barcode or "-", r.target or "-", r.grasp or "-",
-                          r.recognised_by or "-", f"{r.cycle_s or 0:.1f}", f"{r.plan_s:.2f}",
-                          str(r.attempts))
+            table.add_row(str(k), *(literal(v or "-") for v in (
+                r.id, r.barcode, r.target, r.grasp, r.recognised_by)),
+                f"{r.cycle_s or 0:.1f}", f"{r.plan_s:.2f}", str(r.attempts))
         for box_id, reason in s.failed:
-            table.add_row("-", box_id, "", "[red]not stored[/red]", reason, "", "", "", "")
+            table.add_row("-", literal(box_id), "", literal(("not stored", "red")),
+                          literal(reason), "", "", "", "")
         c.print(table)
         real = s.sim_time_s / s.wall_time_s if s.wall_time_s > 0 else 0.0
         per_min = 60.0 * s.stored / s.wall_time_s if s.wall_time_s > 0 else 0.0
         c.print(f"stored {s.stored} of {s.boxes} boxes, {len(s.failed)} not stored, "
                 f"{s.collapses} collapses" + (f" ({', '.join(s.collapsed)})" if s.collapsed
                                               else "")
-                + f", {len(s.exchanges)} trolley exchanges", markup=False)
+                + f", {len(s.exchanges)} trolley exchanges", markup=False, emoji=False)
         c.print(f"simulated {s.sim_time_s:.1f} s at speed {s.speed} in {s.wall_time_s:.1f} s "
                 f"of wall time ({real:.0f}x real time, {per_min:.0f} boxes per wall minute)",
-                markup=False)
+                markup=False, emoji=False)
         if s.mean_cycle_s is not None:
             c.print(f"mean cycle {s.mean_cycle_s:.1f} s per box (the paper's cell: "
                     f"{PAPER_CYCLE_S:.0f} s at speed 0.04)", markup=False)
         if s.stopped:
-            c.print(s.stopped, markup=False)
+            c.print(s.stopped, markup=False, emoji=False)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -288,11 +292,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             say(problem)
         return 1
     except DepalError as exc:
-        say(f"depal run: {exc}")
+        from depal.logistics.database import DatabaseInUse
+
+        # another run holds the database: "depal: error: FILE is in use by depal run (...)"
+        say(f"depal: error: {exc}" if isinstance(exc, DatabaseInUse) else f"depal run: {exc}")
         return 1
     try:
         printer.header(job)
-        job.warn_fn = lambda text: console.print(f"warning: {text}", markup=False)
+        job.warn_fn = lambda text: console.print(f"warning: {text}", markup=False, emoji=False,
+                                                 soft_wrap=True)
         summary = job.run()
     except KeyboardInterrupt:
         again = f" (continue with: depal run --resume --db {args.db})" if args.db else ""

@@ -10,9 +10,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from depal.errors import DataError
 from depal.experiments.episode import Modality
 from depal.selection.algorithm1 import select
+from depal.selection.cases import make_requests
 from depal.selection.pallet import Pallet
+from depal.selection.validation import request_problems
 
 __all__ = ["Case2Result", "run_case2"]
 
@@ -43,6 +46,9 @@ def run_case2(
 ) -> Case2Result:
     """Store the whole pallet in both modalities, the requests known from the start."""
     requests = dict(requests if requests is not None else {"b1": 0.2})
+    problems = request_problems(pallet.ids(), make_requests(requests))  # an empty pallet too
+    if problems:
+        raise DataError(problems)
     steps: dict[Modality, list[dict[str, float | str]]] = {}
     for m in Modality:
         boxes = {b.id: b for b in pallet.boxes}

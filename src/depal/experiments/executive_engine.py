@@ -85,7 +85,7 @@ class ExecutiveEngine:
             if chosen is None:
                 raise RuntimeError("no graspable box")
             world.set("cell", "storing", True)
-            ctx.executive.allocate(f"store({chosen})")
+            ctx.executive.allocate("store", chosen)
 
         def setter(attr: str) -> Any:
             def primitive(ctx: Any) -> None:

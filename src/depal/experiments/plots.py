@@ -118,7 +118,8 @@ def plot_case2(pallet: Pallet, result: Case2Result, out: str | Path) -> None:
                 lw=2 if requested else 1,
             )
         )
-        ax.text(cy, cz + 0.03, box.id, ha="center", fontsize=10, weight="bold")
+        ax.text(cy, cz + 0.03, box.id, ha="center", fontsize=10, weight="bold",
+                parse_math=False)  # ids are text: a '$' is no TeX
         ax.text(cy, cz - 0.01, f"{before[box.id]:.3f}", ha="center", fontsize=8, color="0.45")
         ax.text(cy, cz - 0.05, f"{after[box.id]:.3f}", ha="center", fontsize=8, color="k")
     ys = [b.center[1] for b in pallet.boxes]
@@ -132,6 +133,7 @@ def plot_case2(pallet: Pallet, result: Case2Result, out: str | Path) -> None:
         f"w = {result.w:g}, requested {', '.join(result.requests)}: score before "
         "(grey) and after (black) the request",
         fontsize=10,
+        parse_math=False,
     )
     for row, (label, order) in enumerate((("h only", h_order), ("h + l", l_order))):
         ypos = max(tops) + 0.25 - 0.1 * row
@@ -145,6 +147,7 @@ def plot_case2(pallet: Pallet, result: Case2Result, out: str | Path) -> None:
                 fontsize=9,
                 va="center",
                 color="red" if changed else "k",
+                parse_math=False,
             )
     fig.savefig(out, dpi=120, bbox_inches="tight")
     plt.close(fig)

@@ -9,8 +9,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from rich.console import Console
+from rich.console import Console, RenderableType
 from rich.table import Table
+
+from depal.display import literal
 
 if TYPE_CHECKING:
     from depal.experiments.case2 import Case2Result
@@ -40,12 +42,12 @@ def print_selection(
     for box_id in result.order:
         b = by_id[box_id]
         if b.grasp is not None:
-            grasp = str(b.grasp)
+            grasp = literal(str(b.grasp))
         else:
-            grasp = "[dim]not checked[/]" if b.graspable is None else "[red]no[/]"
-        name = f"[bold]{b.id}[/]" if b.id == result.selected else b.id
+            grasp = literal(("not checked", "dim") if b.graspable is None else ("no", "red"))
+        name = literal((b.id, "bold" if b.id == result.selected else ""))
         if b.id in requests:
-            name += f" (requested, p={requests[b.id]:g})"
+            name.append(f" (requested, p={requests[b.id]:g})")
         table.add_row(
             str(rank[b.id]),
             name,
@@ -61,13 +63,13 @@ def print_selection(
     edges.sort()
     console.print(f"G: {len(graph.boxes)} boxes, {len(edges)} edges (b1 → b2: b2 on or in front)")
     for tail, head, kind in edges[:MAX_EDGES_SHOWN]:
-        console.print(f"  {tail} → {head}  ({kind})")
+        console.print(literal(f"  {tail} → {head}  ({kind})"))
     if len(edges) > MAX_EDGES_SHOWN:
         console.print(f"  … and {len(edges) - MAX_EDGES_SHOWN} more (--json lists them all)")
     if result.selected is None:
         console.print("[red]selected: none — no box can be grasped[/]")
     else:
-        console.print(f"selected: [bold]{result.selected}[/] ({result.grasp} grasp)")
+        console.print(literal("selected: ", (result.selected, "bold"), f" ({result.grasp} grasp)"))
 
 
 def print_table1(console: Console, result: Table1Result, seconds: float) -> None:
@@ -129,7 +131,7 @@ def print_case2(console: Console, result: Case2Result) -> None:
     from depal.experiments.episode import Modality
 
     requested = ", ".join(f"{b} (p={p:g})" for b, p in result.requests.items())
-    console.print(f"Case study 2: w = {result.w:g}, requested {requested}")
+    console.print(literal(f"Case study 2: w = {result.w:g}, requested {requested}"))
     table = Table(title_justify="left")
     table.add_column("step", justify="right")
     for m in Modality:
@@ -137,17 +139,17 @@ def print_case2(console: Console, result: Case2Result) -> None:
         table.add_column("h  l  s", justify="right")
     rows = zip(*(result.steps[m] for m in Modality), strict=True)
     for k, steps in enumerate(rows, start=1):
-        cells: list[str] = [str(k)]
+        cells: list[RenderableType] = [str(k)]
         for step in steps:
             name = str(step["id"])
-            cells.append(f"[bold]{name}[/]" if name in result.requests else name)
+            cells.append(literal((name, "bold" if name in result.requests else "")))
             cells.append(f"{step['h']:.3f} {step['l']:.2f} {step['s']:.3f}")
         table.add_row(*cells)
     console.print(table)
     for box in result.requests:
         places = {m: result.order(m).index(box) + 1 for m in Modality}
-        console.print(
+        console.print(literal(
             f"{box}: stored {places[Modality.H_ONLY]}th by h alone, "
             f"{places[Modality.H_PLUS_L]}th with the request "
             f"({places[Modality.H_ONLY] - places[Modality.H_PLUS_L]} actions earlier)"
-        )
+        ))

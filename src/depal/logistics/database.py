@@ -4,7 +4,11 @@
 request`` in another process can add requests while a run reads and writes, or
 ``:memory:`` for a run without ``--db``. Every write is one transaction committed at
 once, so a killed run loses nothing it had recorded and a resumed one stores no case
-twice. Imports only the standard library and depal's models; see docs/logistics.md.
+twice. A run holds the file alone through its lease (:mod:`depal.logistics.lease`); a file
+that is not a depal database is refused before anything is written
+(:mod:`depal.logistics.opening`); damaged rows are named, not crashed on
+(:mod:`depal.logistics.reading`). Imports only the standard library and depal's models; see
+docs/logistics.md.
 """
 
 from __future__ import annotations
@@ -23,77 +27,28 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from depal.errors import DataError, DepalError
-from depal.selection.cases import Box
+from depal.errors import DataError
+from depal.errors import read_json as _read_json
+from depal.logistics.errors import DatabaseInUse, LeaseLost, LogisticsError
+from depal.logistics.lease import Heartbeat, Lease, LeaseHolding
+from depal.logistics.opening import MODES, inspect, refusal
+from depal.logistics.reading import RowReading, product_row, run_row, seconds_text
+from depal.logistics.rows import RowProblem, quoted, shown
+from depal.logistics.schema import (
+    ADDED_COLUMNS,
+    MANIFEST_COLUMNS,
+    SCHEMA,
+    SCHEMA_VERSION,
+    TABLES,
+)
+from depal.selection.limits import MAX_TEXT, safe_text
 from depal.selection.pallet import Pallet
+from htnexec.jsonfile import JsonInputError, parse_json
 
-__all__ = ["SCHEMA_VERSION", "Catalogue", "LogisticsDB", "LogisticsError", "Product"]
-
-SCHEMA_VERSION = 3
-"""``PRAGMA user_version`` of a depal database; a newer file is refused, not altered."""
-
-_SCHEMA = (
-    """CREATE TABLE IF NOT EXISTS products (
-        barcode_prefix TEXT PRIMARY KEY CHECK (barcode_prefix <> ''),
-        name TEXT NOT NULL DEFAULT '',
-        location TEXT NOT NULL
-    )""",
-    """CREATE TABLE IF NOT EXISTS manifest (
-        seq INTEGER PRIMARY KEY,
-        id TEXT NOT NULL UNIQUE,
-        barcode TEXT,
-        weight REAL,
-        size_x REAL NOT NULL, size_y REAL NOT NULL, size_z REAL NOT NULL,
-        center_x REAL NOT NULL, center_y REAL NOT NULL, center_z REAL NOT NULL,
-        yaw REAL NOT NULL DEFAULT 0,
-        label_face TEXT,
-        label_readable INTEGER NOT NULL DEFAULT 1
-    )""",
-    "CREATE INDEX IF NOT EXISTS manifest_barcode ON manifest (barcode)",
-    """CREATE TABLE IF NOT EXISTS requests (
-        n INTEGER PRIMARY KEY,
-        box TEXT NOT NULL REFERENCES manifest (id),
-        asked TEXT NOT NULL,
-        priority REAL NOT NULL CHECK (priority BETWEEN 0 AND 1),
-        made REAL,
-        met REAL
-    )""",
-    "CREATE INDEX IF NOT EXISTS requests_box ON requests (box)",
-    """CREATE TABLE IF NOT EXISTS stored (
-        n INTEGER PRIMARY KEY,
-        box TEXT NOT NULL UNIQUE REFERENCES manifest (id),
-        barcode TEXT,
-        location TEXT NOT NULL,
-        time REAL NOT NULL
-    )""",
-    """CREATE TABLE IF NOT EXISTS run (
-        key TEXT PRIMARY KEY,
-        value TEXT
-    )""",
-    """CREATE TABLE IF NOT EXISTS notices (
-        n INTEGER PRIMARY KEY,
-        time REAL NOT NULL,
-        kind TEXT NOT NULL,
-        location TEXT,
-        box TEXT,
-        detail TEXT NOT NULL DEFAULT ''
-    )""",
-)
-
-_MANIFEST_COLUMNS = (
-    "id, barcode, weight, size_x, size_y, size_z, center_x, center_y, center_z, yaw, "
-    "label_face, label_readable"
-)
-_ADDED_COLUMNS = {  # schema 3: the manifest's labels
-    "label_face": "TEXT", "label_readable": "INTEGER NOT NULL DEFAULT 1"}
-
-
-class LogisticsError(DepalError):
-    """An operation the database refuses; the message is one line saying why.
-
-    It reads like the rest of depal's messages, subject first: ``box b3: already
-    stored in trolley2/2 at 12.4 s``.
-    """
+__all__ = [
+    "SCHEMA_VERSION", "Catalogue", "DatabaseInUse", "Lease", "LeaseLost", "LogisticsDB",
+    "LogisticsError", "Product", "RowProblem", "read_catalogue",
+]
 
 
 class Product(BaseModel):
@@ -102,9 +57,10 @@ class Product(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     barcode_prefix: str = Field(pattern=r"^[0-9]{1,14}$")
-    name: str = ""
+    name: str = Field(default="", max_length=MAX_TEXT, pattern=r"^[^\x00-\x1f\x7f-\x9f]*$")
     location: str = Field(
-        pattern=r"^[A-Za-z0-9_-]+/[1-9][0-9]*$", description="a compartment: unit/number"
+        max_length=MAX_TEXT, pattern=r"^[A-Za-z0-9_-]+/[1-9][0-9]*$",
+        description="a compartment: unit/number",
     )
 
 
@@ -126,14 +82,18 @@ def _catalogue_problems(exc: ValidationError) -> list[str]:
         else:
             subject, field = "catalogue", ".".join(map(str, loc))
         if error["type"] == "string_pattern_mismatch":
-            what = "digits only" if field == "barcode_prefix" else "like 'trolley2/2'"
-            problems.append(f"{subject}: {field} {error['input']!r} must be {what}")
+            what = {"barcode_prefix": "digits only", "name": "printable text (no control "
+                    "characters such as newlines)"}.get(field, "like 'trolley2/2'")
+            problems.append(f"{subject}: {field} {quoted(error['input'])} must be {what}")
+        elif error["type"] == "string_too_long":
+            problems.append(f"{subject}: {field} must be at most {MAX_TEXT} characters")
         elif error["type"] == "missing":
             problems.append(f"{subject}: missing field '{field}'")
         elif error["type"] == "extra_forbidden":
             problems.append(f"{subject}: unknown field '{field}'")
         else:
-            problems.append(f"{subject}: {field} {error['msg'][0].lower()}{error['msg'][1:]}")
+            where = f"{field} " if field else ""
+            problems.append(f"{subject}: {where}{error['msg'][0].lower()}{error['msg'][1:]}")
     return problems
 
 
@@ -144,12 +104,47 @@ def _seconds(value: float, what: str) -> float:
     return number
 
 
-class LogisticsDB:
+def read_catalogue(path: str | os.PathLike[str] | None = None) -> Catalogue:
+    """The catalogue of ``path`` (default: depal's), checked; :class:`DataError` with one line
+    per problem. Reads no database (``depal db init`` checks the file before it makes one).
+    """
+    if path is None:
+        packaged = files("depal").joinpath("data/products.json").read_bytes()
+        try:
+            data = parse_json(packaged, "products.json")
+        except JsonInputError as exc:
+            raise DataError(exc.problem) from None
+    else:
+        data = _read_json(path)
+    try:
+        catalogue = Catalogue.model_validate(data)
+    except ValidationError as exc:
+        raise DataError(_catalogue_problems(exc)) from None
+    seen: dict[str, int] = {}
+    problems = []
+    for k, product in enumerate(catalogue.products, 1):
+        if product.barcode_prefix in seen:
+            problems.append(
+                f"product #{k}: barcode_prefix {product.barcode_prefix} is already "
+                f"product #{seen[product.barcode_prefix]}"
+            )
+        seen.setdefault(product.barcode_prefix, k)
+    if problems:
+        raise DataError(problems)
+    return catalogue
+
+
+class LogisticsDB(LeaseHolding, RowReading):
     """The supermarket's database; one connection, safe to share between threads.
 
-    ``path`` is a file (created with the schema when missing, unless ``create`` is
-    false) or ``":memory:"``. ``timeout`` bounds how long a write waits for another
-    process's transaction before it gives up with a :class:`LogisticsError`.
+    ``path`` is a file or ``":memory:"``. ``mode`` says what the file may be (see
+    :data:`depal.logistics.opening.MODES` and docs/logistics.md, "What opens a database"):
+    ``"create"`` (the default; ``create=False`` means ``"write"``) makes a missing or
+    empty file a depal database, ``"existing"`` and ``"write"`` need a depal database
+    (``"write"`` leaves its schema as it is), ``"read"`` opens one read-only. A file that
+    is not a depal database (another application's SQLite file, a text file) is refused
+    with a :class:`LogisticsError` in every mode, before anything is written. ``timeout``
+    bounds how long a write waits for another process's transaction before it gives up.
 
     >>> with LogisticsDB() as db:
     ...     db.load_catalogue()
@@ -158,23 +153,36 @@ class LogisticsDB:
     'trolley1/2'
     """
 
+    product_model = Product
+    """The model a ``products`` row is checked against (:class:`RowReading`)."""
+
     def __init__(
         self, path: str | os.PathLike[str] = ":memory:", *, create: bool = True,
-        timeout: float = 10.0,
+        mode: str | None = None, timeout: float = 10.0,
     ) -> None:
         self.path = os.fspath(path)
         self.in_memory = self.path in ("", ":memory:")
+        self.mode = mode or ("create" if create else "write")
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, not {self.mode!r}")
+        self.timeout = timeout
         self._lock = threading.RLock()
+        self._lease_token: str | None = None
+        self._heartbeat: Heartbeat | None = None
+        self.lease_lost: str | None = None
+        """Why this run's lease is no longer its own (None while it holds it)."""
         if self.in_memory:
             target, uri = ":memory:", False
-        elif create:
-            target, uri = self.path, False
+            self.mode = "create"
         else:
-            if not Path(self.path).is_file():
-                raise LogisticsError(
-                    f"no such database (create it with 'depal db init --db {self.path}')"
-                )
-            target, uri = Path(self.path).resolve().as_uri() + "?mode=rw", True
+            why = refusal(inspect(Path(self.path), SCHEMA_VERSION), self.path, self.mode,
+                          SCHEMA_VERSION)
+            if why is not None:
+                raise LogisticsError(why)
+            if self.mode == "create":
+                target, uri = self.path, False
+            else:  # never makes a file; "read" is query_only below
+                target, uri = Path(self.path).resolve().as_uri() + "?mode=rw", True
         try:
             self._conn = sqlite3.connect(
                 target, timeout=timeout, isolation_level=None, check_same_thread=False, uri=uri
@@ -183,13 +191,25 @@ class LogisticsDB:
             raise LogisticsError(f"cannot open the database: {exc}") from None
         try:
             self._conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
-            if not self.in_memory:
-                mode = self._conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
-                if str(mode).lower() != "wal":
-                    raise LogisticsError(f"cannot switch the database to WAL mode ({mode})")
-            self._conn.execute("PRAGMA synchronous = FULL")
+            if not self.in_memory and self.mode in ("create", "existing"):
+                journal = self._conn.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+                if str(journal).lower() != "wal":
+                    raise LogisticsError(f"cannot switch the database to WAL mode ({journal})")
+            if self.mode == "read":
+                # reads only (SQLite refuses any write on it); opened read-write all the same
+                # (read-only if the file is), so that the last connection to close removes
+                # the -wal and -shm files as usual instead of leaving them
+                self._conn.execute("PRAGMA query_only = ON")
+            else:
+                self._conn.execute("PRAGMA synchronous = FULL")
             self._conn.execute("PRAGMA foreign_keys = ON")
-            self._create_schema()
+            if self.mode in ("create", "existing"):
+                self._create_schema()
+            else:
+                self._schema_version()
+            self._tables = {name for (name,) in self._conn.execute(
+                "SELECT name FROM sqlite_master WHERE type = 'table'")}
+            self._manifest_has = {r[1] for r in self._conn.execute("PRAGMA table_info(manifest)")}
         except sqlite3.OperationalError as exc:
             self._conn.close()
             raise LogisticsError(f"cannot open the database: {exc}") from None
@@ -203,17 +223,22 @@ class LogisticsDB:
     def _create_schema(self) -> None:
         """Create the tables unless they are there; opening a ready file takes no write lock
         (a second process may open the database while a run holds a write transaction)."""
-        if self._schema_version() == SCHEMA_VERSION:
+        if self._schema_version() == SCHEMA_VERSION and not self._missing_tables():
             return
         with self._write() as cur:
-            if self._schema_version() < SCHEMA_VERSION:
-                for statement in _SCHEMA:
+            if self._schema_version() < SCHEMA_VERSION or self._missing_tables():
+                for statement in SCHEMA:
                     cur.execute(statement)
                 have = {r[1] for r in cur.execute("PRAGMA table_info(manifest)")}
-                for column, kind in _ADDED_COLUMNS.items():  # a file of an older depal
+                for column, kind in ADDED_COLUMNS.items():  # a file of an older depal
                     if column not in have:
                         cur.execute(f"ALTER TABLE manifest ADD COLUMN {column} {kind}")
                 cur.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+
+    def _missing_tables(self) -> set[str]:
+        have = {name for (name,) in self._conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table'")}
+        return set(TABLES) - have
 
     def _schema_version(self) -> int:
         version = int(self._conn.execute("PRAGMA user_version").fetchone()[0])
@@ -226,8 +251,12 @@ class LogisticsDB:
     # -- lifecycle ---------------------------------------------------------------------------
 
     def close(self) -> None:
+        """Release the lease if this run holds it, then close the connection."""
         with self._lock:
-            self._conn.close()
+            try:
+                self.release_lease()
+            finally:
+                self._conn.close()
 
     def __enter__(self) -> LogisticsDB:
         return self
@@ -244,11 +273,14 @@ class LogisticsDB:
 
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Cursor]:
-        """One write transaction, taken at once (BEGIN IMMEDIATE) and committed at the end."""
+        """One write transaction, taken at once (BEGIN IMMEDIATE) and committed at the end;
+        a run's write first checks, in the same transaction, that its lease is its own."""
         with self._lock, self._translated():
             cur = self._conn.cursor()
             cur.execute("BEGIN IMMEDIATE")
             try:
+                if self._lease_token is not None:
+                    self._holds_lease(cur)
                 yield cur
             except BaseException:
                 if self._conn.in_transaction:
@@ -289,31 +321,9 @@ class LogisticsDB:
         Lines already in the database with other prefixes stay. Returns how many lines
         were loaded; a bad file raises :class:`DataError` with one line per problem.
         """
-        if path is None:
-            text = files("depal").joinpath("data/products.json").read_text(encoding="utf-8")
-        else:
-            try:
-                text = Path(path).read_text(encoding="utf-8")
-            except OSError as exc:
-                raise DataError(f"cannot read: {exc.strerror or exc}") from None
-        try:
-            catalogue = Catalogue.model_validate_json(text)
-        except ValidationError as exc:
-            if any(e["type"] == "json_invalid" for e in exc.errors()):
-                raise DataError("not valid JSON") from None
-            raise DataError(_catalogue_problems(exc)) from None
-        seen: dict[str, int] = {}
-        problems = []
-        for k, product in enumerate(catalogue.products, 1):
-            if product.barcode_prefix in seen:
-                problems.append(
-                    f"product #{k}: barcode_prefix {product.barcode_prefix} is already "
-                    f"product #{seen[product.barcode_prefix]}"
-                )
-            seen.setdefault(product.barcode_prefix, k)
-        if problems:
-            raise DataError(problems)
+        catalogue = read_catalogue(path)
         with self._write() as cur:
+            self._no_live_run(cur)
             cur.executemany(
                 "INSERT INTO products (barcode_prefix, name, location) VALUES (?, ?, ?) "
                 "ON CONFLICT (barcode_prefix) DO UPDATE "
@@ -326,7 +336,8 @@ class LogisticsDB:
         """The product line of ``barcode``: the longest prefix that starts it, or None."""
         if not barcode:
             return None
-        prefixes = [barcode[:k] for k in range(1, len(barcode) + 1)]
+        # a prefix is 1 to 14 digits (Product): only the barcode's first 14 characters count
+        prefixes = [barcode[:k] for k in range(1, min(len(barcode), _MAX_PREFIX) + 1)]
         marks = ", ".join("?" * len(prefixes))
         with self._read() as cur:
             row = cur.execute(
@@ -334,7 +345,12 @@ class LogisticsDB:
                 f"WHERE barcode_prefix IN ({marks}) ORDER BY length(barcode_prefix) DESC LIMIT 1",
                 prefixes,
             ).fetchone()
-        return None if row is None else Product(barcode_prefix=row[0], name=row[1], location=row[2])
+        if row is None:
+            return None
+        product, problem = product_row(row, Product)
+        if problem is not None:
+            raise LogisticsError(str(problem))
+        return product
 
     def target_for(self, barcode: str) -> str | None:
         """Where the cases of ``barcode`` are stored (``trolley2/2``), or None when unknown."""
@@ -357,7 +373,9 @@ class LogisticsDB:
         if not pallet.boxes:
             raise LogisticsError("the pallet has no cases")
         with self._write() as cur:
-            recorded = self._boxes(cur)
+            self._no_live_run(cur)  # a run's pallet is not replaced under it
+            rows = self._manifest_rows(cur)
+            recorded = [b for b, _ in rows]  # a damaged row (None) makes it another pallet
             if recorded and recorded != list(pallet.boxes):
                 busy = cur.execute(
                     "SELECT (SELECT COUNT(*) FROM stored), (SELECT COUNT(*) FROM requests)"
@@ -372,7 +390,7 @@ class LogisticsDB:
                 recorded = []
             if not recorded:
                 cur.executemany(
-                    f"INSERT INTO manifest (seq, {_MANIFEST_COLUMNS}) "
+                    f"INSERT INTO manifest (seq, {MANIFEST_COLUMNS}) "
                     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                     [(k, b.id, b.barcode, b.weight, *b.size, *b.center, b.yaw, b.label_face,
                       int(b.label_readable)) for k, b in enumerate(pallet.boxes)],
@@ -380,27 +398,30 @@ class LogisticsDB:
         warnings = []
         for b in pallet.boxes:
             if not b.barcode:
-                warnings.append(f"box {b.id}: no barcode, so no target location")
-            elif self.target_for(b.barcode) is None:
-                warnings.append(f"box {b.id}: barcode {b.barcode} has no product (no target)")
+                warnings.append(f"box {shown(b.id)}: no barcode, so no target location")
+                continue
+            try:
+                target = self.target_for(b.barcode)
+            except LogisticsError as exc:  # a damaged product line
+                warnings.append(f"box {shown(b.id)}: no target: {exc}")
+                continue
+            if target is None:
+                warnings.append(f"box {shown(b.id)}: barcode {shown(b.barcode)} has no product "
+                                "(no target)")
         return warnings
 
-    @staticmethod
-    def _boxes(cur: sqlite3.Cursor) -> list[Box]:
-        rows = cur.execute(f"SELECT {_MANIFEST_COLUMNS} FROM manifest ORDER BY seq").fetchall()
-        return [
-            Box(id=r[0], barcode=r[1], weight=r[2], size=r[3:6], center=r[6:9], yaw=r[9],
-                label_face=r[10], label_readable=bool(r[11]))
-            for r in rows
-        ]
-
     def manifest(self) -> Pallet:
-        """The recorded pallet, as imported; :class:`LogisticsError` when none is."""
+        """The recorded pallet, as imported; :class:`LogisticsError` when none is, or when a
+        row is damaged (naming it: a pallet with a case left out is not the pallet)."""
         with self._read() as cur:
-            boxes = self._boxes(cur)
-        if not boxes:
+            rows = self._manifest_rows(cur)
+        if not rows:
             raise LogisticsError(_NO_PALLET)
-        return Pallet(boxes=boxes)
+        bad = [problem for _, problem in rows if problem is not None]
+        if bad:
+            more = f" (and {len(bad) - 1} more damaged rows)" if len(bad) > 1 else ""
+            raise LogisticsError(f"{bad[0]}{more}")
+        return Pallet(boxes=[b for b, _ in rows if b is not None])
 
     def has_manifest(self) -> bool:
         with self._read() as cur:
@@ -424,6 +445,9 @@ class LogisticsDB:
         :meth:`stamp_requests`). Refused for a priority outside [0, 1], a case not on the
         pallet, or one already stored.
         """
+        if not safe_text(box_or_barcode):
+            raise LogisticsError(f"request {quoted(box_or_barcode)}: a case id or barcode is "
+                                 f"printable text of 1 to {MAX_TEXT} characters")
         value = float(priority)
         if not 0.0 <= value <= 1.0:  # also refuses NaN
             raise LogisticsError(
@@ -449,7 +473,8 @@ class LogisticsDB:
         ).fetchone()
         if row is not None:
             if row[1] is not None:
-                raise LogisticsError(f"box {row[0]}: already stored in {row[1]} at {row[2]:g} s")
+                raise LogisticsError(f"box {shown(row[0])}: already stored in {shown(row[1])} "
+                                     f"at {seconds_text(row[2])} s")
             return str(row[0])
         cases = cur.execute(
             "SELECT m.id, s.location, s.time, "
@@ -459,16 +484,19 @@ class LogisticsDB:
             (text,),
         ).fetchall()
         if not cases:
-            raise LogisticsError(f"box {text}: not on the pallet (no case has this id or barcode)")
+            raise LogisticsError(
+                f"box {shown(text)}: not on the pallet (no case has this id or barcode)")
         free = [c for c in cases if c[1] is None]
         if not free:
             if len(cases) == 1:
-                box, location, time = cases[0][:3]
+                box, location, when = cases[0][:3]
                 raise LogisticsError(
-                    f"barcode {text}: its case {box} is already stored in {location} at {time:g} s"
+                    f"barcode {shown(text)}: its case {shown(box)} is already stored in "
+                    f"{shown(location)} at {seconds_text(when)} s"
                 )
-            ids = ", ".join(c[0] for c in cases)
-            raise LogisticsError(f"barcode {text}: all its {len(cases)} cases ({ids}) are stored")
+            ids = ", ".join(shown(c[0]) for c in cases)
+            raise LogisticsError(
+                f"barcode {shown(text)}: all its {len(cases)} cases ({ids}) are stored")
         unrequested = [c for c in free if c[3] == 0]
         return str((unrequested or free)[0][0])
 
@@ -478,9 +506,11 @@ class LogisticsDB:
             rows = cur.execute(
                 "SELECT box, MAX(priority) FROM requests "
                 "WHERE met IS NULL AND box NOT IN (SELECT box FROM stored) "
+                "AND typeof(box) = 'text' AND typeof(priority) IN ('integer', 'real') "
+                "AND priority BETWEEN 0 AND 1 "
                 "GROUP BY box ORDER BY MIN(n)"
             ).fetchall()
-        return {r[0]: float(r[1]) for r in rows}
+        return {r[0]: float(r[1]) for r in rows if r[0].isprintable()}
 
     def stamp_requests(self, now: float) -> None:
         """Give ``made = now`` (the run's simulated time) to requests made outside the run."""
@@ -571,38 +601,31 @@ class LogisticsDB:
                 [(key, json.dumps(value)) for key, value in kv.items()],
             )
 
-    def run_info(self) -> dict[str, Any]:
-        """What :meth:`set_run` recorded, in the order first recorded ({} for no run)."""
+    def run_info(self, problems: list[RowProblem] | None = None) -> dict[str, Any]:
+        """What :meth:`set_run` recorded, in the order first recorded ({} for no run).
+
+        A damaged row (a value that is not JSON, NULL, a seed that is not a whole number…)
+        raises :class:`LogisticsError` naming it; given a ``problems`` list, such rows are
+        left out and their :class:`RowProblem` appended to it instead.
+        """
         with self._read() as cur:
             rows = cur.execute("SELECT key, value FROM run ORDER BY rowid").fetchall()
-        return {key: json.loads(value) for key, value in rows}
+        info = {}
+        for key, value in rows:
+            decoded, problem = run_row(key, value)
+            if problem is None:
+                info[key] = decoded
+            elif problems is None:
+                raise LogisticsError(f"{problem} (the run's record is damaged)")
+            else:
+                problems.append(problem)
+        return info
 
-    # -- the db show view --------------------------------------------------------------------
+    # -- damaged rows and the db show view ---------------------------------------------------
 
-    def show(self) -> dict[str, Any]:
-        """``depal db show --json`` (docs/logistics.md): stored (first stored first), requests,
-        pending."""
-        with self._read() as cur:
-            stored = cur.execute(
-                "SELECT box, barcode, location, time FROM stored ORDER BY n"
-            ).fetchall()
-            requests = cur.execute(
-                "SELECT box, priority, made, met FROM requests ORDER BY n"
-            ).fetchall()
-            pending = cur.execute(
-                "SELECT id FROM manifest WHERE id NOT IN (SELECT box FROM stored) ORDER BY seq"
-            ).fetchall()
-        return {
-            "stored": [
-                {"id": b, "barcode": code, "location": loc, "time": t}
-                for b, code, loc, t in stored
-            ],
-            "requests": [
-                {"box": b, "priority": p, "made": made, "met": met}
-                for b, p, made, met in requests
-            ],
-            "pending": [r[0] for r in pending],
-        }
+
 
 
 _NO_PALLET = "no pallet recorded (import one with 'depal db import-manifest')"
+_MAX_PREFIX = 14
+"""The longest barcode prefix a product has (``Product.barcode_prefix``)."""

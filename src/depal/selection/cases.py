@@ -11,14 +11,51 @@ from collections.abc import Iterable, Mapping
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic_core import PydanticCustomError
 
 from depal.errors import DataError
+from depal.selection.limits import (
+    CELL_X,
+    CELL_Y,
+    CELL_Z,
+    MAX_HEIGHT,
+    MAX_SIDE,
+    MAX_TEXT,
+    MAX_WEIGHT,
+    MAX_YAW,
+    MIN_SIDE,
+    safe_text,
+)
 
 __all__ = ["LABEL_FACES", "Box", "GraspMode", "LabelFace", "Request", "make_requests"]
 
-Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-Coordinate = Annotated[float, Field(allow_inf_nan=False)]
+
+def _printable(text: str) -> str:
+    if not text.isprintable():
+        raise PydanticCustomError(
+            "not_printable", "must be printable text (no control characters such as newlines)")
+    return text
+
+
+def _thick_enough(value: float) -> float:
+    if value < MIN_SIDE:
+        raise PydanticCustomError("too_thin", "must be at least {least} m", {"least": MIN_SIDE})
+    return value
+
+
+# The bounds of every field are in depal.selection.limits (docs/selection.md, "Bounds").
+Name = Annotated[str, Field(min_length=1, max_length=MAX_TEXT), AfterValidator(_printable)]
+Barcode = Annotated[str, Field(max_length=MAX_TEXT), AfterValidator(_printable)]
+Side = Annotated[float, Field(gt=0, le=MAX_SIDE, allow_inf_nan=False),
+                 AfterValidator(_thick_enough)]
+Height = Annotated[float, Field(gt=0, le=MAX_HEIGHT, allow_inf_nan=False),
+                   AfterValidator(_thick_enough)]
+X = Annotated[float, Field(ge=CELL_X[0], le=CELL_X[1], allow_inf_nan=False)]
+Y = Annotated[float, Field(ge=CELL_Y[0], le=CELL_Y[1], allow_inf_nan=False)]
+Z = Annotated[float, Field(ge=CELL_Z[0], le=CELL_Z[1], allow_inf_nan=False)]
+Yaw = Annotated[float, Field(ge=-MAX_YAW, le=MAX_YAW, allow_inf_nan=False)]
+Weight = Annotated[float, Field(gt=0, le=MAX_WEIGHT, allow_inf_nan=False)]
 Priority = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 LabelFace = Literal["+x", "-x", "+y", "-y", "+z"]
 LABEL_FACES: tuple[LabelFace, ...] = ("+x", "-x", "+y", "-y", "+z")
@@ -38,12 +75,12 @@ class Box(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    id: str = Field(min_length=1)
-    barcode: str | None = None
-    size: tuple[Length, Length, Length] = Field(description="extent along x, y, z (m)")
-    center: tuple[Coordinate, Coordinate, Coordinate] = Field(description="robot frame (m)")
-    yaw: Coordinate = Field(default=0.0, description="rotation about z (rad)")
-    weight: Length | None = Field(default=None, description="kg")
+    id: Name
+    barcode: Barcode | None = None
+    size: tuple[Side, Side, Height] = Field(description="extent along x, y, z (m)")
+    center: tuple[X, Y, Z] = Field(description="robot frame (m)")
+    yaw: Yaw = Field(default=0.0, description="rotation about z (rad)")
+    weight: Weight | None = Field(default=None, description="kg")
     label_face: LabelFace | None = Field(
         default=None,
         description="the face its barcode label is on, in the case's own frame (yaw "
@@ -57,7 +94,7 @@ class Request(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    box: str = Field(min_length=1)
+    box: Name
     priority: Priority
     arrival: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
 
@@ -88,10 +125,16 @@ def _describe(error: Mapping[str, Any]) -> str:
         return "must be finite"
     if kind == "string_type":
         return "must be a string"
+    if kind in ("too_short", "too_long") and ctx.get("field_type") == "List":
+        if kind == "too_long":
+            return f"must have at most {ctx['max_length']:,} items"
+        return f"must have at least {ctx['min_length']:,} items"
     if kind in ("too_short", "too_long"):
         return f"must have {ctx.get('min_length', ctx.get('max_length'))} items"
     if kind == "string_too_short":
         return "must not be empty"
+    if kind == "string_too_long":
+        return f"must be at most {ctx['max_length']} characters"
     return str(error["msg"][0].lower() + error["msg"][1:])
 
 
@@ -110,7 +153,7 @@ def problems_of(exc: ValidationError, data: object, collection: str, noun: str) 
             item = items[index] if isinstance(items, list) and index < len(items) else None
             key = "id" if noun == "box" else "box"
             name = item.get(key) if isinstance(item, dict) else None
-            subject = f"{noun} {name}" if isinstance(name, str) and name else f"{noun} #{index + 1}"
+            subject = f"{noun} {name}" if safe_text(name) else f"{noun} #{index + 1}"
         else:
             subject, rest = "pallet" if noun == "box" else "requests", loc
         if error["type"] == "missing" and rest and isinstance(rest[-1], int):
@@ -134,7 +177,7 @@ def make_requests(
         requests = list(requests.items())
     out: list[Request] = []
     problems: list[str] = []
-    for item in requests:
+    for k, item in enumerate(requests, 1):
         if isinstance(item, Request):
             out.append(item)
             continue
@@ -142,10 +185,13 @@ def make_requests(
         try:
             out.append(Request(box=box, priority=priority))
         except ValidationError as exc:
+            subject = f"request {box}" if safe_text(box) else f"request #{k}"
             for error in exc.errors():
                 field = _path(tuple(error["loc"]))
-                why = "must be in [0, 1]" if field == "priority" else _describe(error)
-                problems.append(f"request {box}: {field} {priority!r} {why}")
+                if field == "priority":
+                    problems.append(f"{subject}: priority {priority!r} must be in [0, 1]")
+                else:
+                    problems.append(f"{subject}: {field} {_describe(error)}")
     if problems:
         raise DataError(problems)
     return out

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from depal.errors import DataError, read_json
 from depal.selection.cases import Box, problems_of
+from depal.selection.limits import MAX_CASES
 from depal.selection.validation import pallet_problems
 
 __all__ = ["Pallet", "load_pallet", "parse_pallet"]
@@ -23,7 +24,7 @@ class Pallet(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    boxes: list[Box]
+    boxes: list[Box] = Field(max_length=MAX_CASES)
 
     @model_validator(mode="after")
     def _physically_plausible(self) -> Pallet:
@@ -38,6 +39,9 @@ class Pallet(BaseModel):
 
 def parse_pallet(data: object) -> Pallet:
     """Build a pallet from decoded PALLET.json; raises :class:`DataError` listing every problem."""
+    boxes = data.get("boxes") if isinstance(data, dict) else None
+    if isinstance(boxes, list) and len(boxes) > MAX_CASES:  # one line, before any case is read
+        raise DataError(f"pallet: {len(boxes):,} cases, more than the {MAX_CASES:,} a pallet holds")
     try:
         return Pallet.model_validate(data)
     except ValidationError as exc:

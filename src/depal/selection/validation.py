@@ -18,14 +18,18 @@ from depal.selection.geometry import (
     OVERLAP_MIN,
     STACK_GAP,
     extents,
-    grid_pairs,
+    grid_pair_chunks,
     rectangles_penetration,
 )
 
 if TYPE_CHECKING:
     from depal.selection.cases import Box, Request
 
-__all__ = ["pallet_problems", "request_problems", "weight_problems"]
+__all__ = ["MAX_CLASHES", "pallet_problems", "request_problems", "weight_problems"]
+
+MAX_CLASHES = 100
+"""Interpenetrations listed before the check stops: past them the file is no pallet at all
+(10,000 cases in one place would otherwise make 50 million lines)."""
 
 
 def pallet_problems(boxes: Sequence[Box]) -> list[str]:
@@ -41,24 +45,30 @@ def pallet_problems(boxes: Sequence[Box]) -> list[str]:
     for i in np.flatnonzero(lo[:, 2] < -STACK_GAP):
         problems.append(f"box {boxes[i].id}: bottom at z={lo[i, 2]:.3f} m is below the floor (z=0)")
 
-    a, b = grid_pairs(lo[:, :2], hi[:, :2])
-    overlap = np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])
-    footprint = (overlap[:, 0] > OVERLAP_MIN) & (overlap[:, 1] > OVERLAP_MIN)
-
-    clash = footprint & (overlap[:, 2] > OVERLAP_MIN) & (a < b)
-    for i, j in zip(a[clash], b[clash], strict=True):
-        first, second = boxes[i], boxes[j]
-        if (first.yaw or second.yaw) and _yawed_apart(first, second):
-            continue
-        x, y, z = (1000 * (np.minimum(hi[i], hi[j]) - np.maximum(lo[i], lo[j]))).round()
-        problems.append(
-            f"box {second.id}: interpenetrates box {first.id} "
-            f"(overlap {x:.0f} x {y:.0f} x {z:.0f} mm; at most 1 mm allowed)"
-        )
-
     supported = np.abs(lo[:, 2]) <= STACK_GAP
-    resting = footprint & (np.abs(lo[a, 2] - hi[b, 2]) <= STACK_GAP)
-    supported[a[resting]] = True
+    clashes = 0
+    for a, b in grid_pair_chunks(lo[:, :2], hi[:, :2]):  # a part at a time: bounded memory
+        overlap = np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])
+        footprint = (overlap[:, 0] > OVERLAP_MIN) & (overlap[:, 1] > OVERLAP_MIN)
+
+        clash = footprint & (overlap[:, 2] > OVERLAP_MIN) & (a < b)
+        for i, j in zip(a[clash], b[clash], strict=True):
+            first, second = boxes[i], boxes[j]
+            if (first.yaw or second.yaw) and _yawed_apart(first, second):
+                continue
+            if clashes == MAX_CLASHES:
+                problems.append(f"pallet: more than {MAX_CLASHES} pairs of cases interpenetrate; "
+                                "the rest are not listed")
+                return problems
+            clashes += 1
+            x, y, z = (1000 * (np.minimum(hi[i], hi[j]) - np.maximum(lo[i], lo[j]))).round()
+            problems.append(
+                f"box {second.id}: interpenetrates box {first.id} "
+                f"(overlap {x:.0f} x {y:.0f} x {z:.0f} mm; at most 1 mm allowed)"
+            )
+
+        resting = footprint & (np.abs(lo[a, 2] - hi[b, 2]) <= STACK_GAP)
+        supported[a[resting]] = True
     for i in np.flatnonzero(~supported):
         if lo[i, 2] >= -STACK_GAP:
             problems.append(
