@@ -124,3 +124,22 @@ def test_literal_keeps_text_and_styles_only_what_is_asked() -> None:
     buffer = io.StringIO()
     Console(file=buffer, force_terminal=True, color_system="standard").print(text)
     assert STYLED in buffer.getvalue() and "👍" not in buffer.getvalue()
+
+
+def test_cases_whose_ids_are_not_plain_names_are_stored(tmp_path):
+    """Ids with a dash or markup are quoted in the task (store("b-1")), not lost."""
+    import json
+    import subprocess
+    import sys
+
+    pallet = tmp_path / "p.json"
+    subprocess.run([sys.executable, "-m", "depal", "generate", "--seed", "3", "--cases", "2",
+                    "--out", str(pallet)], check=True, capture_output=True)
+    data = json.loads(pallet.read_text())
+    for box, new in zip(data["boxes"], ["b-1", "[/x]"], strict=True):
+        box["id"] = new
+    pallet.write_text(json.dumps(data))
+    proc = subprocess.run([sys.executable, "-m", "depal", "run", "--pallet", str(pallet)],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "stored 2 of 2 boxes" in proc.stdout and "[/x]" in proc.stdout
