@@ -1,9 +1,12 @@
 """Every command that reads a file, handed files a hostile user or a broken program writes.
 
 Each command runs in a subprocess with its address space limited to 500 MB, from an
-empty folder, and must: exit 1 or 2, print one message naming the file, no traceback,
-and change no database. The files: other encodings, deep nesting, huge numbers, NaN,
-overflowing floats, truncated text, an empty file, a folder, a FIFO, random bytes.
+empty folder, and must: exit 1 or 2, print one message naming the file (or one line per
+problem, each naming it), no traceback, and change no database. The files: other
+encodings, deep nesting, huge numbers, NaN, overflowing floats, truncated text, an empty
+file, a folder, a FIFO, random bytes; and pallets out of bounds: a 100,000-character
+barcode, a 3 km case, a 1e308 m case among 99 others, a case at x = 1e300, 600 kg, an
+id with a newline, 10,001 cases.
 """
 
 from __future__ import annotations
@@ -42,6 +45,26 @@ def _files(tmp: Path) -> dict[str, Path]:
         "random": bytes(range(256)) * 40,
         "array": b"[1, 2, 3]",
     }
+    case = {"id": "b1", "barcode": "8001234567804", "size": [0.3, 0.3, 0.2],
+            "center": [1.3, 0.0, 0.1], "weight": 5.0}
+
+    def pallet(**change: object) -> bytes:
+        return json.dumps({"boxes": [{**case, **change}]}).encode()
+
+    made.update({
+        "long_barcode": pallet(barcode="8" * 100_000),
+        "km_case": pallet(size=[3000.0, 0.3, 0.2]),
+        "overflow_size": json.dumps({"boxes": [
+            {**case, "id": f"b{i}", "size": [0.3, 0.3, 0.02], "center": [1.3, 0.0, 0.01 + 0.02 * i]}
+            for i in range(99)
+        ] + [{**case, "id": "huge", "size": [1e308, 1e308, 1e308]}]}).encode(),
+        "far_case": pallet(center=[1e300, 0.0, 0.1]),
+        "heavy_case": pallet(weight=600.0),
+        "newline_id": pallet(id="b1\nb2"),
+        "too_many": json.dumps({"boxes": [
+            {**case, "id": f"b{i}", "center": [1.3, 0.0, 0.1 + 0.2 * i]} for i in range(10_001)
+        ]}).encode(),
+    })
     out = {}
     for name, data in made.items():
         p = tmp / f"{name}.json"
@@ -118,8 +141,9 @@ def test_every_reader_refuses_every_hostile_file_cleanly(workspace, command):
             why.append("traceback")
         if path.name not in err:
             why.append("the file is not named")
-        if len(err.strip().splitlines()) > 3:
-            why.append(f"{len(err.strip().splitlines())} lines")
+        lines = err.strip().splitlines()
+        if len(lines) > 3 and not all(path.name in line for line in lines):
+            why.append(f"{len(lines)} lines, not each naming the file")
         if why:
             problems.append(f"{name}: {', '.join(why)}: {err.strip()[-300:]!r}")
     assert problems == []

@@ -503,8 +503,8 @@ class Executive:
             for n in batch:
                 if n.alive and n.tree.status == "active":
                     self._refresh(n)
-        if self.emphasis_margin is not None and self._waiting and self._emphatic:
-            self._check_emphasis()
+        if changes and self.emphasis_margin is not None and self._waiting and self._emphatic:
+            self._check_emphasis()  # emphasis values may have moved
         if self._ended:
             ended, self._ended = self._ended, {}
             for n, outcome in ended.items():
@@ -696,6 +696,8 @@ class Executive:
         lst.insert(lo, n)
         n.waiting_for = resource
         self._refresh(n)
+        if self.emphasis_margin is not None and self._emphatic:
+            self._check_emphasis()  # a new waiter may outrank the holder
 
     def _dispatch(self) -> None:
         holders = self._holders
