@@ -292,9 +292,17 @@ class Executive:
         """
         if args:
             task = format_call(Call(task, tuple(Const(a) for a in args)))
+        return self._adopt(self._ground(task))
+
+    def _ground(self, task: str) -> Tree:
+        """A grown tree for ``task``, its primitives checked; not live yet."""
         tree = Tree(self.repo, task, next(self._ids))
         self._check_primitives(tree)
         tree.grow_eager()
+        return tree
+
+    def _adopt(self, tree: Tree) -> Tree:
+        """Make a grounded tree live: listed, announced, its nodes watched."""
         self.trees[tree.id] = tree
         if self._subs:
             self._emit(EventKind.ALLOCATED, tree.root, data={"task": tree.task})

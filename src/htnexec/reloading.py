@@ -68,10 +68,7 @@ def reload(ex: Executive, paths: Iterable[str] | None = None,
     if reground:
         try:
             for tree in ex.trees.values():  # every tree must ground before any is replaced
-                t = Tree(new, tree.task, next(ex._ids))
-                ex._check_primitives(t)
-                t.grow_eager()
-                fresh[tree.id] = t
+                fresh[tree.id] = ex._ground(tree.task)
         except HtnError as e:
             ex.repo = old
             ex._checked.clear()
@@ -115,11 +112,7 @@ def _swap(ex: Executive, old: Tree, new: Tree) -> list[str]:
                     ex._holders[r] = n
     cancelled = [n.path for n in old.nodes() if n.job is not None]
     ex.deallocate(old, "regrounded")  # cancels what is left running, with the reason
-    ex.trees[new.id] = new
-    if ex._subs:
-        ex._emit(EventKind.ALLOCATED, new.root, data={"task": new.task})
-    for n in new.nodes():
-        ex._register(n)
+    ex._adopt(new)
     return cancelled
 
 
