@@ -28,6 +28,7 @@ import contextlib
 import inspect
 import itertools
 import logging
+import math
 import random
 import threading
 import time
@@ -1087,8 +1088,8 @@ class Executive:
     def _next_wake(self) -> float | None:
         wakes = [j.wake for j in self._jobs.values() if j.gen is not None]
         wakes += [j.deadline for j in self._jobs.values() if j.deadline is not None]
-        if self._sensor_wake is not None:
-            wakes.append(self._sensor_wake)
+        if self._sensor_wake is not None and self._sensor_wake != math.inf:
+            wakes.append(self._sensor_wake)  # inf: "only when something else happens"
         return min(wakes) if wakes else None
 
     def _sleep(self, until: float | None) -> None:

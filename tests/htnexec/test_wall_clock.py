@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import math
 import subprocess
 import sys
 import threading
@@ -268,3 +269,24 @@ def test_htnexec_run_timeout_and_version(tmp_path, capsys):
     with pytest.raises(SystemExit) as ex:
         main(["--version"])
     assert ex.value.code == 0 and capsys.readouterr().out.startswith("htnexec ")
+
+
+@pytest.mark.parametrize("clock", [SimClock, WallClock])
+def test_a_sensor_that_wants_no_polling_returns_inf(clock):
+    calls = []
+
+    class Quiet:
+        @primitive
+        def move(self, ctx):
+            yield 0.2
+            ctx.world.set(ctx.args[0], "moved", True)
+
+        def sense(self, ex):
+            calls.append(ex.ticks)
+            return math.inf
+
+    ex = Executive(Repository.from_text(WAIT_TASK), backends=[Quiet()], clock=clock())
+    ex.world.set("a", "ready", True)
+    ex.allocate("go(a)")
+    result = ex.run(timeout=10.0)
+    assert result.ok and result.time < 5.0 and len(calls) < 10
