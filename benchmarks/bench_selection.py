@@ -11,35 +11,18 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
-import time
-from collections.abc import Callable
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from depal.selection import select
-from depal.selection.cases import Box
-from depal.selection.generator import PalletSpec, generate_pallet
 from depal.selection.graph import build_graph, build_graph_naive
 
-BOXES_PER_METRE = 28.0  # of pallet width, with the default case sizes
-
-
-def wide_pallet(n: int, seed: int = 0) -> list[Box]:
-    """n boxes: a generated load made n/28 m wide, cut to the n boxes nearest y = 0."""
-    spec = PalletSpec(width_y=1.2 * n / BOXES_PER_METRE)
-    boxes = generate_pallet(seed, spec).boxes
-    assert len(boxes) >= n, (len(boxes), n)
-    return sorted(boxes, key=lambda b: abs(b.center[1]))[:n]
-
-
-def median_time(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+# the pallets and the timer of bench_select_cli.py: two generated halves of small cases
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_select_cli import big_pallet as wide_pallet
+from bench_select_cli import median_time
 
 
 def main() -> None:

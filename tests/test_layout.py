@@ -155,7 +155,8 @@ def test_no_module_is_much_over_600_lines_unless_it_is_one_concept() -> None:
     assert set(long) <= set(LONG_BUT_ONE_CONCEPT), f"modules over 650 lines: {long}"
 
 
-@pytest.mark.parametrize("package", ["depal", "depal.selection", "depal.cell", "depal.logistics"])
+@pytest.mark.parametrize("package", ["depal", "depal.selection", "depal.cell", "depal.logistics",
+                                     "depal.site", "depal.site.link", "depal.site.reporting"])
 def test_importing_a_part_loads_no_simulator(package: str) -> None:
     code = (f"import sys, {package}\n"
             f"print(','.join(m for m in {ROBOTICS!r} if m in sys.modules))")

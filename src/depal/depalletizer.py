@@ -7,6 +7,7 @@ perception and the database's requests into the world and watches the store task
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import dataclass
@@ -16,20 +17,20 @@ import numpy as np
 
 from depal.cell.grasps import KR60GraspCheck
 from depal.cell.label_reading import box_corners
-from depal.cell.perception import SNAP, Perception, VisionSystem
+from depal.cell.perception import Perception, VisionSystem
 from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
 from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
-from depal.selection.geometry import extents
-from depal.selection.graph import REST, SIDE_SLACK, DependencyGraph, build_graph
+from depal.selection.graph import REST, DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck
+from depal.unseen import over_unseen
 from htnexec import Context, Executive, primitive
 
 if TYPE_CHECKING:
     from htnexec import Tree, World
 
-__all__ = ["PALLET_ENTITY", "Depalletizer", "Exchange", "ScheduledRequest", "over_unseen"]
+__all__ = ["PALLET_ENTITY", "Depalletizer", "Exchange", "ScheduledRequest"]
 
 log = logging.getLogger("depal.run")
 
@@ -101,6 +102,7 @@ class Depalletizer:
         db: LogisticsDB,
         *,
         w: float,
+        strategy: str = "h_plus_l",
         requests: Sequence[ScheduledRequest] = (),
         exclude: Sequence[str] = (),
         warn: Callable[[str], Any] = log.warning,
@@ -113,6 +115,7 @@ class Depalletizer:
         self.check = check
         self.db = db
         self.w = w
+        self.strategy = strategy
         self.schedule = sorted(requests, key=lambda r: r.time)
         self.exclude = set(exclude)
         """Cases never to perceive (stored before a resumed run)."""
@@ -124,6 +127,9 @@ class Depalletizer:
         """Cases whose store task failed → cases stored then: tried again after one more."""
         self.tasks_failed: dict[str, int] = {}
         self.for_operator: set[str] = set()
+        self.place_retry: set[str] = set()
+        """Cases found with no place in an empty location from where the arm stands: IK
+        seeded from home may find one, so the arm goes home before they are given up."""
         self.requested: dict[str, float] = {}
         self.selections: list[SelectionResult] = []
         self.last: SelectionResult | None = None
@@ -255,6 +261,9 @@ class Depalletizer:
                 if self._occupied(target):
                     self.location_full(world, target, box.id, why)
                     return None
+                if why.startswith("cannot place") and not self._at_home():
+                    self.place_retry.add(box.id)  # select_next goes home and looks again
+                    return None
                 # no place in its location with nothing in it: it never fits there
                 fallback = self.cell.layout.exception_location
                 if fallback != target:
@@ -342,13 +351,17 @@ class Depalletizer:
         return min(self.exchanging.values()) if self.exchanging else None
 
     def _select(self, world: World) -> SelectionResult:
+        # the requests as they are now, not as the last tick's sensor saw them: one made
+        # while the arm looked or moved (a tick can take 0.2–1 s of wall time) counts here
+        with contextlib.suppress(LogisticsError):  # else as the sensor saw them
+            self._requests(world, self.cell.time)
         boxes = self.on_pallet(world)
         # the paper's l(b): only requests for recognised cases can steer the selection
         requests = {b.id: float(world.get(b.id, "requested")) for b in boxes
                     if world.has(b.id, "requested") and world.get(b.id, "known")
                     and not world.get(b.id, "given_up")}
         result = select(boxes, requests, self.w, self._graspable(world),
-                        graph=self._graph(boxes))
+                        graph=self._graph(boxes), strategy=self.strategy)
         self.last = result
         return result
 
@@ -421,8 +434,14 @@ class Depalletizer:
                 yield from backend.skill(None, robot.clear_view_steps(self._hides))
                 self.perceive(world)
                 result = self._select(world)
-            stepped_aside = False
+            stepped_aside = homed = False
             while result.selected is None:
+                if self.place_retry and not homed:  # once per selection: then given up
+                    homed = True
+                    self.place_retry.clear()
+                    yield from backend.skill(None, robot.home_steps())
+                    result = self._select(world)
+                    continue
                 if not stepped_aside and not self._out_of_view():
                     # the arm may hide cases from the camera: look again from out of its way
                     stepped_aside = True
@@ -522,7 +541,7 @@ class Depalletizer:
         while self.schedule and self.schedule[0].time <= now + 1e-9:
             r = self.schedule.pop(0)
             try:
-                self.db.request(r.box, r.priority, made=r.time)
+                self.db.request(r.box, r.priority, made=r.time, source="cli")
             except LogisticsError as exc:
                 self.warn(f"request at {r.time:g} s: {exc}")
         open_now = self.db.open_requests()
@@ -623,27 +642,3 @@ def _why_failed(tree: Tree) -> str:
         return f"{tree.task} {tree.status}"
     n = failed[0]
     return f"{n.call} failed: {n.reason}" if n.reason else f"{n.call} failed"
-
-
-def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
-    """(under, over) for each case ``over`` believed to stand higher than anything seen
-    under it and above the pallet's top ``floor`` (a case the cameras cannot see carries
-    it), and each case ``under`` lower under its footprint: the unseen case may stand on
-    ``under``, which lifted would drag it and ``over`` down."""
-    if len(boxes) < 2:
-        return []
-    lo, hi = extents(boxes)
-    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
-    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
-    # [i, j]: j's top lies under i's footprint, lower than i's bottom
-    under = (ox > SIDE_SLACK) & (oy > SIDE_SLACK) & (hi[None, :, 2] < lo[:, None, 2] + SNAP)
-    np.fill_diagonal(under, False)
-    out = []
-    for i, b in enumerate(boxes):
-        if lo[i, 2] < floor + SNAP:
-            continue  # on the pallet
-        tops = hi[under[i], 2]
-        if len(tops) and float(tops.max()) > lo[i, 2] - SNAP:
-            continue  # on what is seen under it
-        out += [(boxes[j].id, b.id) for j in np.flatnonzero(under[i])]
-    return out

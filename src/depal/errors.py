@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from htnexec.jsonfile import JsonInputError
+from htnexec.jsonfile import MAX_BYTES, JsonInputError
 from htnexec.jsonfile import read_json as _read_json
 
-__all__ = ["DataError", "DepalError", "read_json"]
+__all__ = ["MAX_BYTES", "DataError", "DepalError", "read_json"]
 
 
 class DepalError(Exception):

@@ -31,14 +31,14 @@ from depal.cell.robot import CellRobot
 from depal.cell.world import Cell
 from depal.depalletizer import PALLET_ENTITY, Depalletizer, Exchange, ScheduledRequest
 from depal.errors import DataError, DepalError
-from depal.logistics.database import DatabaseInUse, LogisticsDB, LogisticsError
+from depal.logistics.database import DatabaseInUse, LeaseLost, LogisticsDB, LogisticsError
 from depal.primitives import BoxRecord, KR60Backend
 from depal.selection.generator import PalletSpec, generate_pallet
 from depal.selection.pallet import Pallet
 from htnexec import Event, Executive, Repository, SimClock
 
 if TYPE_CHECKING:
-    pass
+    from depal.site.reporting import SiteReporter
 
 __all__ = [
     "DEFAULT_BOXES",
@@ -107,6 +107,8 @@ class RunConfig:
     what the resumed run used."""
     w: float = 0.5
     """Weight of the request priority l in Eq. 3."""
+    strategy: str = "h_plus_l"
+    """How Algorithm 1 orders the cases (:class:`~depal.selection.strategies.Strategy`)."""
     fault_drop: float | None = None
     """Chance per transfer that the case drops in transit; None: 0, or the resumed run's."""
     db: str | Path | None = None
@@ -134,6 +136,17 @@ class RunConfig:
     exchange_time: float = 60.0
     """Simulated seconds from a location found full to its trolley exchanged (or the fixed
     shelf emptied by staff)."""
+    broker: str | None = None
+    """``HOST:PORT`` of the site's MQTT broker (docs/site.md); None: no broker."""
+    cell: str | None = None
+    """The cell's id on the broker (its topics ``depal/<cell>/…``); needed with ``broker``."""
+    broker_wait: float = 5.0
+    """Wall seconds to wait for the broker before the run starts (it starts anyway)."""
+    broker_flush: float = 10.0
+    """Wall seconds to wait at the end for the broker to take the events still queued."""
+    catalogue: Path | None = None
+    """A product catalogue file loaded instead of the default one (a site's own, or an
+    experiment's routing of every case to one trolley); used when the database has none."""
 
 
 @dataclass(slots=True)
@@ -156,6 +169,8 @@ class RunSummary:
     collapsed: list[str] = field(default_factory=list)
     collapse_times: dict[str, float] = field(default_factory=dict)
     exchanges: list[Exchange] = field(default_factory=list)
+    requests: list[dict[str, Any]] = field(default_factory=list)
+    """The database's requests (:meth:`LogisticsDB.request_log`)."""
 
     @property
     def ok(self) -> bool:
@@ -180,8 +195,15 @@ class RunSummary:
                           for box in self.collapsed],
             "exchanges": len(self.exchanges),
             "exchange_log": [e.to_json() for e in self.exchanges],
+            "requests": [{"box": r["box"], "priority": r["priority"], "source": r["source"],
+                          "made_s": _rounded(r["made"]), "met_s": _rounded(r["met"])}
+                         for r in self.requests],
             "per_box": [r.to_json() for r in self.per_box],
         }
+
+
+def _rounded(value: float | None) -> float | None:
+    return None if value is None else round(value, 3)
 
 
 # -- the run ----------------------------------------------------------------------------------
@@ -209,10 +231,18 @@ class DepalletizingRun:
         self.warnings: list[str] = []
         self.warn_fn = warn
         self.db = self._open_db()
+        self.site: SiteReporter | None = None
+        """The site's broker link (``config.broker``), or None."""
+        self._ended = False
         try:
             self._setup(cfg, on_event)
-        except BaseException:
+        except BaseException as exc:
+            if self.site is not None:
+                self.site.link.close(0.0)
             self.db.close()
+            if cfg.db is not None and isinstance(exc, LogisticsError) and not isinstance(
+                    exc, DatabaseInUse | LeaseLost):  # the database failed: name the file
+                raise RunError(f"{cfg.db}: {exc}") from None
             raise
 
     def _warn(self, text: str) -> None:
@@ -252,6 +282,9 @@ class DepalletizingRun:
         if taken is not None:
             self._warn(f"{cfg.db}: took over from {taken.describe()}, which ended without "
                        f"releasing the database ({taken.stale()})")
+        db.on_busy = lambda waited: self._warn(
+            f"{cfg.db}: waiting for the database: another process has kept it locked for "
+            f"{waited:.0f} s (a run waits up to {db.patience:.0f} s)")
         return db
 
     def _check_rows(self, resume: bool) -> None:
@@ -287,7 +320,7 @@ class DepalletizingRun:
         if cfg.db is not None:
             self._check_rows(cfg.resume)
         if db.product_count() == 0:
-            db.load_catalogue()
+            db.load_catalogue(cfg.catalogue)
         stored_before = db.stored_ids() if db.has_manifest() else set()
         if cfg.resume:
             if cfg.pallet is not None:
@@ -358,17 +391,46 @@ class DepalletizingRun:
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
                                    on_stored=self._stored, warn=self._warn)
         self.backend.stored_before = set(self.stored_before)
-        self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w,
+        self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w, strategy=cfg.strategy,
                                  requests=cfg.requests, exclude=self.stored_before,
                                  warn=self._warn, exchange_time=cfg.exchange_time)
         from depal.task_files import default_tasks
 
         repo = Repository.load(cfg.tasks or default_tasks())
         self.clock = SimClock(start=self.start_time)
-        self.executive = Executive(repo, backends=[self.backend, self.loop], clock=self.clock,
-                                   seed=cfg.seed)
+        self.site = self._site(cfg)
+        backends: list[Any] = [self.backend, self.loop]
+        if self.site is not None:  # its requests reach the database before the loop reads it
+            backends.insert(1, self.site)
+        self.executive = Executive(repo, backends=backends, clock=self.clock, seed=cfg.seed)
         if on_event is not None:
             self.executive.subscribe(on_event)
+        if self.site is not None:
+            self.executive.subscribe(self.site.on_event)
+
+    def _site(self, cfg: RunConfig) -> SiteReporter | None:
+        """The link to the site's broker, connected (or still trying) before the run starts."""
+        if cfg.broker is None:
+            if cfg.cell is not None:
+                raise RunError("--cell names the cell on a broker: give --broker HOST:PORT too")
+            return None
+        from depal.site.link import BrokerError, BrokerLink, parse_broker
+        from depal.site.messages import MessageError
+        from depal.site.reporting import SiteReporter
+
+        if cfg.cell is None:
+            raise RunError("--broker needs --cell ID: the cell's name on the broker "
+                           "(its topics are depal/ID/requests, events and status)")
+        try:
+            address = parse_broker(cfg.broker)
+            link = BrokerLink(address, cfg.cell, clock=self.clock.now, warn=self._warn)
+            connected = link.start(cfg.broker_wait)
+        except (BrokerError, MessageError) as exc:
+            raise RunError(str(exc)) from None
+        if not connected:
+            self._warn(f"broker {address}: not reachable within {cfg.broker_wait:g} s; the "
+                       "cell works on and sends its events when the broker is back")
+        return SiteReporter(link, self.db)
 
     def _recorded_manifest(self) -> Pallet:
         """The pallet recorded in the database; a damaged manifest row is refused, named."""
@@ -424,6 +486,8 @@ class DepalletizingRun:
 
     def _stored(self, rec: BoxRecord) -> None:
         self.db.set_run(sim_time=round(self.cell.time, 6))
+        if self.site is not None:
+            self.site.stored(rec)
         if self.on_stored is not None:
             self.on_stored(rec, self)
 
@@ -438,11 +502,13 @@ class DepalletizingRun:
         task = f"depalletize({PALLET_ENTITY})"
         if not any(t.task == task for t in ex.trees.values()):  # not when run again
             ex.allocate(task)
+        if self.site is not None:
+            self.site.started(pallet=cfg.pallet_source or "given", boxes=len(self.pallet.boxes))
         wall0 = time.perf_counter()
         stopped: list[str] = []
 
         def until() -> bool:
-            if self.db.lease_lost:  # another run took the database over: write no more
+            if self.db.lease_lost or self.db.write_failed:  # write no more
                 return True
             if cfg.gui:  # pace the window to real time
                 ahead = (self.clock.now() - self.start_time) - (time.perf_counter() - wall0)
@@ -470,10 +536,17 @@ class DepalletizingRun:
         if self.db.lease_lost:
             raise RunError(f"{cfg.db}: stopped: this run no longer holds the database "
                            f"({self.db.lease_lost}); what it stored is recorded")
+        if self.db.write_failed:  # a record the run could not write: stop, and say which
+            raise RunError(f"{cfg.db}: stopped: {self.db.write_failed}; what it recorded "
+                           "before is kept")
         if result.stalled and ex.trees:
             stopped.append("the executive stalled")
             self._warn("the executive stalled with tasks left: " + ", ".join(result.remaining))
-        return self._summary(stopped[0] if stopped else None)
+        summary = self._summary(stopped[0] if stopped else None)
+        if self.site is not None:
+            self.site.ended(summary.to_json(), summary.stopped)
+            self._ended = True
+        return summary
 
     def _summary(self, stopped: str | None) -> RunSummary:
         backend, loop = self.backend, self.loop
@@ -497,6 +570,7 @@ class DepalletizingRun:
             collapsed=sorted(backend.collapsed),
             collapse_times=dict(backend.collapsed),
             exchanges=list(loop.exchanges),
+            requests=self.db.request_log(),
         )
 
     def _leftovers(self, failed: set[str]) -> list[tuple[str, str]]:
@@ -534,8 +608,20 @@ class DepalletizingRun:
         try:
             self.executive.close()
             self.cell.close()
+            if self.site is not None:
+                self._close_site()
         finally:
             self.db.close()
+
+    def _close_site(self) -> None:
+        site, cfg = self.site, self.config
+        assert site is not None
+        if not self._ended:  # interrupted, or failed: not running any more
+            site.link.status("stopped")
+        left = site.link.close(cfg.broker_flush)
+        if left:
+            self._warn(f"broker {site.link.address}: {left} messages not delivered within "
+                       f"{cfg.broker_flush:g} s (the database keeps the store log and notices)")
 
     def __enter__(self) -> DepalletizingRun:
         return self

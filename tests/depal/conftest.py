@@ -40,3 +40,88 @@ def look(robot, **options) -> None:
 @pytest.fixture
 def examples() -> Path:
     return EXAMPLES
+
+
+@pytest.fixture
+def broker():
+    """A real Mosquitto on a free loopback port (stopped afterwards). CI installs it; a
+    machine without it skips these tests unless DEPAL_REQUIRE_MOSQUITTO is set."""
+    import os
+
+    from depal.site.local_broker import LocalBroker, find_mosquitto
+
+    if find_mosquitto() is None:
+        if os.environ.get("DEPAL_REQUIRE_MOSQUITTO"):
+            pytest.fail("mosquitto is not installed (apt-get install mosquitto)")
+        pytest.skip("mosquitto is not installed (apt-get install mosquitto)")
+    with LocalBroker() as running:
+        yield running
+
+
+class Listener:
+    """The site's management side in a test: a persistent MQTT session on ``depal/#``."""
+
+    def __init__(self, address: str, client_id: str = "management") -> None:
+        import threading
+
+        import paho.mqtt.client as mqtt
+
+        host, _, port = address.rpartition(":")
+        self.messages: list[tuple[str, dict]] = []
+        self._lock = threading.Lock()
+        self.client = mqtt.Client(mqtt.CallbackAPIVersion.VERSION2, client_id=client_id,
+                                  clean_session=False)
+        self.client.reconnect_delay_set(1, 2)
+        self.client.on_message = self._on_message
+        self.client.on_connect = lambda c, *a: c.subscribe("depal/#", qos=1)
+        self.client.connect(host, int(port))
+        self.client.loop_start()
+
+    def _on_message(self, client, userdata, message) -> None:
+        import json
+
+        try:
+            body = json.loads(message.payload)
+        except ValueError:
+            body = {"raw": message.payload.decode(errors="replace")}
+        with self._lock:
+            self.messages.append((message.topic, body))
+
+    def events(self, cell: str, kind: str | None = None) -> list[dict]:
+        """The cell's events, each seq once (QoS 1 may deliver one twice), in seq order."""
+        with self._lock:
+            found = {b["seq"]: b for t, b in self.messages
+                     if t == f"depal/{cell}/events" and (kind is None or b.get("kind") == kind)}
+        return [found[s] for s in sorted(found)]
+
+    def topics(self) -> set[str]:
+        with self._lock:
+            return {t for t, _ in self.messages}
+
+    def publish(self, topic: str, payload) -> None:
+        import json
+
+        data = payload if isinstance(payload, bytes) else json.dumps(payload)
+        self.client.publish(topic, data, qos=1).wait_for_publish(5)
+
+    def wait_for(self, predicate, timeout: float = 20.0) -> bool:
+        import time
+
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return predicate()
+
+    def close(self) -> None:
+        self.client.disconnect()
+        self.client.loop_stop()
+
+
+@pytest.fixture
+def listener(broker):
+    heard = Listener(broker.address)
+    assert heard.wait_for(lambda: heard.client.is_connected(), 5)
+    yield heard
+    heard.close()

@@ -213,7 +213,7 @@ def test_what_stands_on_a_side_of_a_case_the_camera_did_not_see_rests_on_it():
 def test_a_case_standing_on_what_no_camera_sees_rests_on_every_case_under_it():
     # "top" is believed 12 cm above the case seen under it: an unseen case (under "top",
     # its faces hidden) carries it, and may stand on "base" or "side"
-    from depal.depalletizer import over_unseen
+    from depal.unseen import over_unseen
 
     base = box("base", (0.9, -0.6, 0.0), (1.3, -0.2, 0.275))
     side = box("side", (0.9, -0.2, 0.0), (1.3, 0.2, 0.275))

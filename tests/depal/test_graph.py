@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from depal.selection.cases import Box
-from depal.selection.generator import generate_pallet
-from depal.selection.graph import OCCLUSION, REST, build_graph, build_graph_naive
+from depal.selection.generator import PalletSpec, generate_pallet
+from depal.selection.geometry import OVERLAP_MIN
+from depal.selection.graph import (
+    OCCLUSION,
+    REST,
+    SIDE_SLACK,
+    DependencyGraph,
+    build_graph,
+    build_graph_naive,
+)
 from depal.selection.pallet import load_pallet
 
 from .conftest import EXAMPLES, box
@@ -152,3 +162,47 @@ def test_builders_match_on_generated_pallets(seed: int) -> None:
     expected = edges_of(build_graph_naive(boxes))
     assert edges_of(build_graph(boxes, dense_up_to=0)) == expected
     assert edges_of(build_graph(boxes)) == expected
+
+
+# --- at scale: a deep load, every query --------------------------------------------------
+
+#: small cases 1.6 m deep: about 300 of them, tens of occlusion edges each (as at 10,000)
+DEEP = PalletSpec(width_y=1.0, depth_x=1.6, front_x=0.4, height_z=1.2, footprint=(0.1, 0.25))
+
+
+def queries(graph: DependencyGraph, ids: list[str]) -> list[object]:
+    """Every answer G gives Algorithm 1 and the cell, for every box."""
+    return [graph.edges(), graph.edge_indices()[0].tolist(),
+            *[(graph.blocking(b), graph.reach(b).tolist(), graph.supports_another(b),
+               graph.occluded(b), graph.resting_on(b), graph.covered_from_above(b))
+              for b in ids]]
+
+
+def covered_one_by_one(graph: DependencyGraph, i: int) -> bool:
+    """covered_from_above as it was written for one box: against every other box."""
+    lo, hi = graph.lo, graph.hi
+    above = hi[:, 2] > hi[i, 2] + OVERLAP_MIN
+    ox = np.minimum(hi[:, 0], hi[i, 0]) - np.maximum(lo[:, 0], lo[i, 0])
+    oy = np.minimum(hi[:, 1], hi[i, 1]) - np.maximum(lo[:, 1], lo[i, 1])
+    over = (ox > OVERLAP_MIN) & (oy > OVERLAP_MIN)
+    on_top = lo[:, 2] >= hi[i, 2] - 3 * 0.01
+    wide = (ox > SIDE_SLACK) & (oy > SIDE_SLACK)
+    return bool(np.any(above & over & (on_top | wide)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_deep_pallet_equals_the_definition_query_by_query(seed: int) -> None:
+    boxes = generate_pallet(seed, DEEP).boxes
+    assert len(boxes) > 250
+    naive = build_graph_naive(boxes)
+    expected = edges_of(naive)
+    assert edges_of(build_graph(boxes, dense_up_to=0)) == expected
+    assert edges_of(build_graph(boxes, dense_up_to=10_000)) == expected
+    ids = [b.id for b in boxes]
+    arrays = build_graph(boxes)  # answers from its arrays; then from networkx, once made
+    before = queries(arrays, ids)
+    assert arrays._nx is None
+    through_networkx = build_graph(boxes)
+    _ = through_networkx.graph
+    assert before == queries(through_networkx, ids) == queries(naive, ids)
+    assert [c for *_, c in before[2:]] == [covered_one_by_one(arrays, i) for i in range(len(ids))]

@@ -566,3 +566,29 @@ def test_a_version_2_manifest_gains_its_label_columns(db_file: Path) -> None:
     with LogisticsDB(db_file) as db:
         (b1,) = db.manifest().boxes
     assert b1.id == "b1" and b1.label_face is None and b1.label_readable
+
+
+def test_a_file_of_schema_4_gains_the_request_source_and_ref(tmp_path) -> None:
+    db_file = tmp_path / "v4.sqlite"
+    with LogisticsDB(db_file) as db:
+        db.load_catalogue()
+        db.import_manifest(Pallet(boxes=[Box(id="b1", size=(0.3, 0.3, 0.3),
+                                             center=(1.2, 0.0, 0.15))]))
+        db.request("b1", 0.4)
+    raw = sqlite3.connect(db_file)  # what depal 0.1 of schema 4 wrote: no source, no ref
+    raw.execute("DROP INDEX requests_ref")
+    raw.execute("ALTER TABLE requests DROP COLUMN ref")
+    raw.execute("ALTER TABLE requests DROP COLUMN source")
+    raw.execute("PRAGMA user_version = 4")
+    raw.commit()
+    raw.close()
+    with LogisticsDB(db_file, mode="write") as db:  # depal request: the schema as it is
+        db.request("b1", 0.6, source="cli")
+        assert [r["source"] for r in db.request_log()] == ["db", "db"]
+    with LogisticsDB(db_file) as db:  # depal run, db init: brought up to date
+        db.request("b1", 0.7, source="broker", ref="m1")
+        assert [(r["source"], r["ref"]) for r in db.request_log()] == [
+            ("db", None), ("db", None), ("broker", "m1")]
+    raw = sqlite3.connect(db_file)
+    assert raw.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 5
+    raw.close()

@@ -33,7 +33,7 @@ from depal.selection.pallet import Pallet
 from htnexec import EventKind
 
 SUMMARY_KEYS = ["boxes", "stored", "failed", "speed", "sim_time_s", "wall_time_s", "collapses",
-                "collapsed", "exchanges", "exchange_log", "per_box"]
+                "collapsed", "exchanges", "exchange_log", "requests", "per_box"]
 PER_BOX_KEYS = ["id", "barcode", "target", "grasp", "recognised_by", "cycle_s", "plan_s",
                 "attempts", "perceive_s", "phases"]
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from depal.cli.logistics import LOGISTICS_HANDLERS, add_logistics_commands
 from depal.cli.run import RUN_HANDLERS, add_run_command, bounded, positive_int
+from depal.cli.stability import STRATEGY_HELP, add_stability_command
 from depal.errors import DataError
 from htnexec.errors import ConfigurationError
 from htnexec.output import console, write_json
@@ -36,6 +37,22 @@ def _request(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(
             f"priority of {box} is not a number: {priority!r}"
         ) from None
+
+
+def _speeds(text: str) -> list[float]:
+    """``0.04,1``: speed fractions in (0, 1], each once, in the order given."""
+    out: list[float] = []
+    for part in text.split(","):
+        try:
+            value = float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected speed fractions separated by commas: {text!r}") from None
+        if not 0.0 < value <= 1.0:
+            raise argparse.ArgumentTypeError(f"a speed must be in (0, 1], got {part.strip()}")
+        if value not in out:
+            out.append(value)
+    return out
 
 
 def _weights(text: str) -> list[float]:
@@ -65,7 +82,14 @@ def _parser() -> argparse.ArgumentParser:
         help="a requested case and its priority in [0, 1]; repeat for several",
     )
     select.add_argument("--w", type=float, default=0.5, help="weight of l in Eq. 3 (default 0.5)")
-    select.add_argument("--json", action="store_true", help="print the JSON (docs/selection.md)")
+    select.add_argument("--strategy", choices=["h_only", "h_plus_l", "stable"],
+                        default="h_plus_l", help="the order of the grasp checks (default "
+                                                 "h_plus_l): " + STRATEGY_HELP)
+    select.add_argument("--json", nargs="?", const="-", metavar="OUT.json",
+                        help="write the JSON (docs/selection.md) to a file, or to stdout with "
+                             "'-' or no file; compact unless stdout is a terminal")
+    select.add_argument("--pretty", action="store_true",
+                        help="with --json: indented JSON, also off a terminal")
 
     schema = commands.add_parser("schema", help="print a JSON Schema")
     schema.add_argument("what", choices=["pallet", "selection"],
@@ -97,11 +121,34 @@ def _parser() -> argparse.ArgumentParser:
         default="executive",
         help="run Algorithm 1 directly or through htnexec's executive",
     )
+    table1.add_argument("--strategy", choices=["h_plus_l", "stable"], default="h_plus_l",
+                        help="the request-aware modality's order (default h_plus_l, the "
+                             "paper's Eq. 3; stable: docs/selection.md); the baseline is "
+                             "h only")
+    add_stability_command(which, _weights, positive_int, bounded)
     case2 = which.add_parser("case2", help="case study 2: one frontal line, b1 requested")
     case2.add_argument("--pallet", metavar="PALLET.json", help="default: the packaged line")
     case2.add_argument("--json", metavar="OUT.json", help="write the JSON ('-' for stdout)")
     case2.add_argument("--plot", metavar="OUT.png", help="draw the line with scores (Fig. 10)")
-    case2.add_argument("--physics", action="store_true", help="simulate the KR60 cell")
+    case2.add_argument("--physics", action="store_true",
+                       help="run the simulated KR60 cell on the line, every case to one "
+                            "trolley, beside the paper's 19'56'' and 2'28'' (docs/results.md)")
+    case2.add_argument("--speed", type=_speeds, default=None, metavar="FRACTION[,FRACTION...]",
+                       help="with --physics: fractions of the joint speeds, one run each "
+                            "(default 0.04, the paper's; 0.04,1 runs both)")
+    case2.add_argument("--trolley", default=None, metavar="UNIT",
+                       help="with --physics: the trolley every case goes to (default trolley4, "
+                            "the paper's first on the right)")
+    case2.add_argument("--exchange-time", type=bounded("seconds", 0.0, 86_400.0), default=None,
+                       metavar="SECONDS",
+                       help="with --physics: simulated seconds to exchange a full trolley "
+                            "(default 0: the paper's trolley held all ten cases)")
+    case2.add_argument("--labels", choices=["front", "seeded"], default=None,
+                       help="with --physics: labels the pallet gives no face on the face "
+                            "toward the robot (default front: the camera recognises b1, as "
+                            "in the paper's Fig. 10) or on faces drawn from the seed")
+    case2.add_argument("--seed", type=int, default=None, metavar="S",
+                       help="with --physics: the run's seed (default 0)")
 
     plot = commands.add_parser("plot", help="figures")
     figure = plot.add_subparsers(dest="figure", required=True, metavar="FIGURE")
@@ -134,19 +181,93 @@ def _version() -> str:
 
 
 def _cmd_select(args: argparse.Namespace) -> int:
-    from depal.experiments.report import print_selection
+    import gc
+    import os
+
+    if args.pretty and not args.json:
+        raise _UsageError("--pretty: only with --json")
+    # Selection does no linear algebra: numpy (imported next) need not start OpenBLAS's
+    # thread per core, 60 ms of the command's start-up on 2 busy cores. A user's own
+    # setting stands; the cell's commands (run) are not affected.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    # The cases, their scores and the JSON are tens of thousands of objects that all live
+    # to the end: the cyclic collector would walk them again and again (10 % of the time
+    # at 10,000 cases) to find nothing. Paused for the command, as htnexec's parser does.
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _select_and_write(args)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _select_and_write(args: argparse.Namespace) -> int:
     from depal.selection.algorithm1 import select
     from depal.selection.graph import build_graph
 
     pallet = _load(args.pallet)
     requests = dict(args.request)
     graph = build_graph(pallet.boxes)
-    result = select(pallet.boxes, args.request, args.w, evaluate_all=True, graph=graph)
+    result = select(pallet.boxes, args.request, args.w, evaluate_all=True, graph=graph,
+                    strategy=args.strategy)
     if args.json:
-        write_json(result.to_json(), "-")
+        from htnexec.output import write_text
+
+        to_stdout = args.json == "-"
+        if args.pretty or (to_stdout and sys.stdout.isatty()):
+            write_json(result.to_json(), args.json)  # indented, for a person
+        else:
+            write_text(_selection_json(result), None if to_stdout else args.json)
     else:
+        from depal.experiments.report import print_selection  # rich: only for people
+
         print_selection(console(), result, graph, requests)
     return 0
+
+
+def _selection_json(result: Any) -> str:
+    """``result.to_json()`` as compact JSON text, the edges written straight from G's arrays.
+
+    A 10,000-case pallet can have 300,000 edges: as pairs of Python strings handed to
+    ``json.dumps`` they cost more than the whole selection. Every other field is dumped from
+    ``to_json()`` itself, in its order; a test checks the text equals
+    ``json.dumps(result.to_json(), separators=(",", ":"))``.
+    """
+    import dataclasses
+    import json
+
+    graph = result.graph
+    fields = dataclasses.replace(result, graph=None).to_json()  # the same, edges left empty
+    parts = []
+    for key, value in fields.items():
+        if key == "edges" and graph is not None:
+            text = _edges_json(graph)
+        else:
+            text = json.dumps(value, separators=(",", ":"))
+        parts.append(f"{json.dumps(key)}:{text}")
+    return "{" + ",".join(parts) + "}"
+
+
+def _edges_json(graph: Any) -> str:
+    """G's sorted edges as a JSON array of ``[b1, b2]`` pairs: each id encoded once, and the
+    edges of one tail joined in one go."""
+    from itertools import pairwise
+    from json.encoder import encode_basestring_ascii  # what json.dumps does with a str
+
+    import numpy as np
+
+    tails, heads = graph.edge_indices()
+    if tails.size == 0:
+        return "[]"
+    quoted = np.array([encode_basestring_ascii(b.id) for b in graph.boxes], dtype=object)
+    head_text = quoted[heads].tolist()
+    runs = np.flatnonzero(np.r_[True, tails[1:] != tails[:-1], True]).tolist()
+    pieces = []
+    for start, stop in pairwise(runs):
+        tail = quoted[tails[start]]
+        pieces.append(f"[{tail}," + f"],[{tail},".join(head_text[start:stop]) + "]")
+    return "[" + ",".join(pieces) + "]"
 
 
 def _load(path: str) -> Any:
@@ -191,6 +312,10 @@ def _cmd_table1(args: argparse.Namespace) -> int:
     if problems:
         raise DataError(problems)
     engine = _engine(args.engine)
+    if args.strategy != "h_plus_l":
+        import functools
+
+        engine = functools.partial(engine, strategy=args.strategy)
     start = time.perf_counter()
     result = run_table1(runs=args.runs, weights=args.weights, seed=args.seed, engine=engine)
     seconds = time.perf_counter() - start
@@ -198,11 +323,20 @@ def _cmd_table1(args: argparse.Namespace) -> int:
         write_json(result.to_json(), args.json)
     if args.json != "-":
         print_table1(console(), result, seconds)
+        if args.strategy != "h_plus_l":
+            console().print(f"(the h+l columns: the {args.strategy} strategy, "
+                            "not the paper's Eq. 3)", markup=False)
     if args.plot:
         from depal.experiments.plots import plot_table1
 
         plot_table1(result, args.plot)
     return 0
+
+
+def _cmd_stability(args: argparse.Namespace) -> int:
+    from depal.cli.stability import cmd_stability
+
+    return cmd_stability(args, console(), write_json)
 
 
 def _engine(name: str) -> Any:
@@ -222,7 +356,13 @@ def _cmd_case2(args: argparse.Namespace) -> int:
     from depal.experiments.report import print_case2
 
     if args.physics:
-        raise _UsageError("--physics needs the simulated KR60 cell, which is not available yet")
+        return _case2_physics(args)
+    given = [opt for opt, value in (("--speed", args.speed), ("--trolley", args.trolley),
+                                    ("--exchange-time", args.exchange_time),
+                                    ("--labels", args.labels),
+                                    ("--seed", args.seed)) if value is not None]
+    if given:
+        raise _UsageError(f"{', '.join(given)}: only with --physics")
     pallet = _load(args.pallet) if args.pallet else _packaged_case2()
     result = run_case2(pallet)
     if args.json:
@@ -234,6 +374,49 @@ def _cmd_case2(args: argparse.Namespace) -> int:
 
         plot_case2(pallet, result, args.plot)
     return 0
+
+
+def _case2_physics(args: argparse.Namespace) -> int:
+    """The line in the simulated cell; exit 1 when a case was not stored in the trolley."""
+    from depal.cli.run import native_output_hidden
+    from depal.errors import DepalError
+    from depal.experiments import case2_physics as c2p
+    from depal.experiments.report import print_case2_physics
+
+    if args.plot:
+        raise _UsageError("--plot draws Fig. 10 of Algorithm 1's sequences: run it without "
+                          "--physics")
+    pallet = _load(args.pallet) if args.pallet else _packaged_case2()
+    to_stdout = args.json == "-"
+    out = console(stderr=to_stdout)
+
+    def started(speed: float, job: Any) -> None:
+        out.print(f"case study 2 in the cell: {len(job.pallet.boxes)} cases, speed {speed:g}, "
+                  f"to {args.trolley or c2p.DEFAULT_TROLLEY}", markup=False, emoji=False)
+
+    def stored(speed: float, rec: Any, job: Any) -> None:
+        out.print(f"{job.clock.now():8.1f} s  stored {rec.id:<4} -> {rec.target:<11} "
+                  f"{rec.recognised_by or '-':<7} cycle {rec.cycle_s or 0:6.1f} s",
+                  markup=False, emoji=False)
+
+    try:
+        result = c2p.run_case2_physics(
+            pallet, args.speed or [c2p.PAPER_SPEED],
+            trolley=args.trolley or c2p.DEFAULT_TROLLEY,
+            exchange_time=(c2p.DEFAULT_EXCHANGE_TIME if args.exchange_time is None
+                           else args.exchange_time),
+            seed=0 if args.seed is None else args.seed,
+            labels=args.labels or c2p.DEFAULT_LABELS,
+            pallet_source=args.pallet or "case2.json (packaged)",
+            on_stored=stored, on_start=started, building=native_output_hidden)
+    except DataError:
+        raise
+    except DepalError as exc:  # a run that could not start or go on: no traceback
+        raise DataError(f"depal experiment case2 --physics: {exc}") from None
+    if args.json:
+        write_json(result.to_json(), args.json)
+    print_case2_physics(out, result)
+    return 0 if result.ok else 1
 
 
 def _packaged_case2() -> Any:
@@ -297,7 +480,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     handler = handlers.get(args.command)
     if args.command == "experiment":
-        handler = _cmd_table1 if args.experiment == "table1" else _cmd_case2
+        handler = {"table1": _cmd_table1, "case2": _cmd_case2,
+                   "stability": _cmd_stability}[args.experiment]
     assert handler is not None
     try:
         return handler(args)

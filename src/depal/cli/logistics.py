@@ -64,6 +64,12 @@ def add_logistics_commands(commands: Any) -> None:
         "--priority", required=True, type=_number, metavar="P", help="how urgent, in [0, 1]"
     )
     _db_option(request)
+    request.add_argument("--broker", metavar="HOST:PORT",
+                         help="send it to a cell over the site's MQTT broker instead of "
+                              "writing it into --db (docs/site.md); needs --cell")
+    request.add_argument("--cell", metavar="ID", help="the cell the request is for")
+    request.add_argument("--from", dest="sender", metavar="NAME",
+                         help="who asks (with --broker: shown in the cell's events)")
 
 
 def _open(path: str, mode: str) -> LogisticsDB:
@@ -226,11 +232,46 @@ def _cmd_db(args: argparse.Namespace) -> int:
 
 
 def _cmd_request(args: argparse.Namespace) -> int:
+    if args.broker is not None or args.cell is not None:
+        return _broker_request(args)
     priority = args.priority
     with _open(args.db, "write") as db:
         box = db.request(args.box, priority)
     asked = "" if box == args.box else f" (barcode {args.box})"
     print(f"{args.db}: requested {box}{asked} with priority {priority:g}")
+    return 0
+
+
+def _broker_request(args: argparse.Namespace) -> int:
+    """``depal request … --broker HOST:PORT --cell ID``: one QoS 1 message to the cell; the
+    cell checks the case and answers on its events topic."""
+    import uuid
+
+    from pydantic import ValidationError
+
+    from depal.site.link import BrokerError, parse_broker, send_request
+    from depal.site.messages import MessageError, RequestMessage, cell_id, problems
+
+    if args.broker is None or args.cell is None:
+        print("depal request: error: --broker HOST:PORT and --cell ID go together",
+              file=sys.stderr)
+        return 2
+    key = "barcode" if args.box.isdigit() and 8 <= len(args.box) <= 14 else "box"
+    try:
+        cell = cell_id(args.cell)
+        request = RequestMessage.model_validate(
+            {key: args.box, "priority": args.priority, "id": uuid.uuid4().hex,
+             **({"from": args.sender} if args.sender else {})})
+        where = send_request(parse_broker(args.broker), cell, request)
+    except (BrokerError, MessageError) as exc:
+        print(f"depal request: {exc}", file=sys.stderr)
+        return 1
+    except ValidationError as exc:
+        print(f"depal request: request {args.box}: {problems(exc)}", file=sys.stderr)
+        return 1
+    print(f"broker {args.broker}: requested {key} {args.box} with priority "
+          f"{args.priority:g} of cell {cell} ({where}); the cell answers on "
+          f"depal/{cell}/events")
     return 0
 
 

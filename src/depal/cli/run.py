@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from depal.primitives import BoxRecord
     from depal.run import DepalletizingRun, RunSummary
 
-__all__ = ["RUN_HANDLERS", "add_run_command"]
+__all__ = ["RUN_HANDLERS", "add_run_command", "native_output_hidden"]
 
 # depal.run's DEFAULT_SEED and DEFAULT_BOXES, repeated here so that `depal --help` does not
 # load the simulator (a test checks that they agree)
@@ -112,10 +112,36 @@ def add_run_command(commands: Any) -> None:
                      metavar="SECONDS", default=60.0,
                      help="simulated seconds from a location found full to its trolley "
                           "exchanged for an empty one (default 60)")
+    run.add_argument("--request", action="append", default=[], type=_scheduled,
+                     metavar="BOX=P[@SECONDS]",
+                     help="a request the run itself makes: case id or barcode BOX with "
+                          "priority P, at SECONDS of simulated time (default 0); repeatable")
+    run.add_argument("--strategy", choices=["h_only", "h_plus_l", "stable"], default=None,
+                     help="how Algorithm 1 orders the cases (default h_plus_l, the paper's "
+                          "Eq. 3); stable: blockers of requests first, pillars avoided")
+    run.add_argument("--broker", metavar="HOST:PORT",
+                     help="the site's MQTT broker: requests in, events and status out "
+                          "(docs/site.md); needs --cell")
+    run.add_argument("--cell", metavar="ID",
+                     help="this cell's id on the broker (topics depal/ID/requests, events, "
+                          "status)")
     run.add_argument("--live", action="store_true", help="the executive's live tree view")
     run.add_argument("--gui", action="store_true",
                      help="PyBullet's window (needs a display), paced to real time")
     run.add_argument("--json", metavar="SUMMARY.json", help="write SUMMARY.json ('-': stdout)")
+
+
+def _scheduled(text: str) -> Any:
+    """``BOX=P[@SECONDS]`` as a :class:`~depal.depalletizer.ScheduledRequest`."""
+    from depal.depalletizer import ScheduledRequest
+
+    box, eq, rest = text.partition("=")
+    priority_text, at, when_text = rest.partition("@")
+    if not eq or not box or not priority_text or (at and not when_text):
+        raise argparse.ArgumentTypeError(f"expected BOX=P or BOX=P@SECONDS, got {text!r}")
+    priority = _fraction(False)(priority_text)
+    when = bounded("seconds", 0.0, 1e7)(when_text) if at else 0.0
+    return ScheduledRequest(time=when, box=box, priority=priority)
 
 
 class _Usage(Exception):
@@ -134,6 +160,9 @@ def _config(args: argparse.Namespace, say: Callable[[str], None]) -> Any:
         if given:
             raise _Usage(f"--resume continues the recorded pallet: {', '.join(given)} "
                          "cannot be given")
+    if (args.broker is None) != (args.cell is None):
+        raise _Usage("--broker HOST:PORT and --cell ID go together (the cell's topics are "
+                     "depal/ID/…)")
     if args.pallet is not None and args.boxes is not None:
         raise _Usage("--boxes is for the built-in pallet: not with --pallet")
     pallet, source = None, None
@@ -156,6 +185,8 @@ def _config(args: argparse.Namespace, say: Callable[[str], None]) -> Any:
         boxes=DEFAULT_BOXES if args.boxes is None else args.boxes,
         speed=args.speed, fault_drop=args.fault_drop, db=args.db, resume=args.resume,
         gui=gui, live=args.live, exchange_time=args.exchange_time,
+        requests=tuple(args.request), broker=args.broker, cell=args.cell,
+        **({"strategy": args.strategy} if args.strategy else {}),
     )
 
 
@@ -167,7 +198,7 @@ def _display() -> bool:
 
 
 @contextlib.contextmanager
-def _native_output_hidden() -> Iterator[None]:
+def native_output_hidden() -> Iterator[None]:
     """Hide what C code prints while the simulator starts (PyBullet's build time, ``argv[0]=``).
 
     File descriptors 1 and 2 point at /dev/null inside the block; nothing of ours prints
@@ -269,7 +300,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     notes: list[str] = []
     try:
-        with _native_output_hidden():  # building a pallet loads the simulator
+        with native_output_hidden():  # building a pallet loads the simulator
             config = _config(args, notes.append)
     except _Usage as exc:
         say(f"depal run: error: {exc}")
@@ -283,7 +314,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         say(note)
 
     try:
-        with _native_output_hidden():
+        with native_output_hidden():
             from depal.run import DepalletizingRun
 
             job = DepalletizingRun(config, on_stored=printer.stored, warn=lambda text: None)

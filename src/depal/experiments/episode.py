@@ -67,9 +67,11 @@ class DirectEngine:
     """Algorithm 1 called directly; storing is instant and always succeeds."""
 
     def __init__(
-        self, pallet: Pallet, w: float, modality: Modality, grasp: GraspCheck = geometric_grasp
+        self, pallet: Pallet, w: float, modality: Modality, grasp: GraspCheck = geometric_grasp,
+        strategy: str = "h_plus_l",
     ) -> None:
         self._boxes: dict[str, Box] = {b.id: b for b in pallet.boxes}
+        self._strategy = strategy if modality is Modality.H_PLUS_L else "h_only"
         self._pending: dict[str, float] = {}
         self._w = w if modality is Modality.H_PLUS_L else 0.0
         self._use_requests = modality is Modality.H_PLUS_L
@@ -85,7 +87,8 @@ class DirectEngine:
         if not self._boxes:
             return None
         requests = self._pending if self._use_requests else {}
-        chosen = select(list(self._boxes.values()), requests, self._w, self._grasp).selected
+        chosen = select(list(self._boxes.values()), requests, self._w, self._grasp,
+                        strategy=self._strategy).selected
         if chosen is not None:
             del self._boxes[chosen]
             self._pending.pop(chosen, None)

@@ -37,12 +37,14 @@ class ExecutiveEngine:
         modality: Modality,
         grasp: GraspCheck = geometric_grasp,
         tasks: Path | None = None,
+        strategy: str = "h_plus_l",
     ) -> None:
         repo = Repository.load(tasks or default_tasks())
         self._boxes = {b.id: b for b in pallet.boxes}
         self._w = w if modality is Modality.H_PLUS_L else 0.0
         self._use_requests = modality is Modality.H_PLUS_L
         self._grasp = grasp
+        self._strategy = strategy if modality is Modality.H_PLUS_L else "h_only"
         self.executive = Executive(repo, backends=[self._primitives()])
         world = self.executive.world
         for box_id in self._boxes:
@@ -81,7 +83,8 @@ class ExecutiveEngine:
                 if self._use_requests
                 else {}
             )
-            chosen = select(boxes, requests, self._w, self._grasp).selected
+            chosen = select(boxes, requests, self._w, self._grasp,
+                            strategy=self._strategy).selected
             if chosen is None:
                 raise RuntimeError("no graspable box")
             world.set("cell", "storing", True)

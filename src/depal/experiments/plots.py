@@ -16,10 +16,11 @@ from depal.selection.scores import H_WEIGHTS
 
 if TYPE_CHECKING:
     from depal.experiments.case2 import Case2Result
+    from depal.experiments.stability import StabilityResult
     from depal.experiments.table1 import Table1Result
     from depal.selection.pallet import Pallet
 
-__all__ = ["plot_case2", "plot_priority", "plot_table1"]
+__all__ = ["plot_case2", "plot_priority", "plot_stability", "plot_table1"]
 
 
 def _pyplot() -> Any:
@@ -150,4 +151,33 @@ def plot_case2(pallet: Pallet, result: Case2Result, out: str | Path) -> None:
                 parse_math=False,
             )
     fig.savefig(out, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+
+
+def plot_stability(result: StabilityResult, out: str | Path) -> None:
+    """Actions to a request against what was left standing: pillars per state (left) and
+    collapses per run, or fragile cases per state with the jolt test (right)."""
+    plt = _pyplot()
+    data = result.to_json()
+    right = "fragile_per_state" if data["jolt_g"] else "collapses"
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    colours = {"h_only": "tab:blue", "h_plus_l": "tab:orange", "stable": "tab:green"}
+    for row in data["arms"]:
+        x = row["actions_to_request"]["avg"]
+        ys = (row["pillars_per_state"]["avg"],
+              row[right]["avg"] if right == "fragile_per_state"
+              else row["collapses"]["per_run"]["avg"])
+        for ax, y in zip(axes, ys, strict=True):
+            ax.scatter([x], [y], color=colours[row["strategy"]], s=40, zorder=3)
+            ax.annotate(row["arm"], (x, y), textcoords="offset points", xytext=(4, 4),
+                        fontsize=8)
+    axes[0].set_ylabel("pillars standing per state (Fig. 9)")
+    axes[1].set_ylabel("fragile cases per state (jolt test)" if right == "fragile_per_state"
+                       else "collapses per run (physics)")
+    for ax in axes:
+        ax.set_xlabel("cases stored before the requested one (mean)")
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Strategies on {data['runs']} case-study-1 pallets (seed {data['seed']})")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
     plt.close(fig)

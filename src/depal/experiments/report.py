@@ -16,11 +16,14 @@ from depal.display import literal
 
 if TYPE_CHECKING:
     from depal.experiments.case2 import Case2Result
+    from depal.experiments.case2_physics import Case2PhysicsResult
+    from depal.experiments.stability import StabilityResult
     from depal.experiments.table1 import Table1Result
     from depal.selection.algorithm1 import SelectionResult
     from depal.selection.graph import DependencyGraph
 
-__all__ = ["print_case2", "print_selection", "print_table1"]
+__all__ = ["print_case2", "print_case2_physics", "print_selection", "print_stability",
+           "print_table1"]
 
 #: Edges listed in full up to this many; past it a count and a pointer to --json.
 MAX_EDGES_SHOWN = 40
@@ -153,3 +156,139 @@ def print_case2(console: Console, result: Case2Result) -> None:
             f"{places[Modality.H_PLUS_L]}th with the request "
             f"({places[Modality.H_ONLY] - places[Modality.H_PLUS_L]} actions earlier)"
         ))
+
+
+def _minutes(seconds: float | None) -> str:
+    """1196 s as the paper writes it, 19'56'', with the seconds beside it."""
+    if seconds is None:
+        return "-"
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    m, sec = divmod(round(seconds), 60)
+    return f"{m}'{sec:02d}'' ({seconds:.1f} s)"
+
+
+def _actions(earlier: int) -> str:
+    if earlier >= 0:
+        return f"{earlier} action{'' if earlier == 1 else 's'} earlier"
+    return f"{-earlier} action{'' if earlier == -1 else 's'} later"
+
+
+def _nth(place: int | None) -> str:
+    if place is None:
+        return "not stored"
+    suffix = "th" if 10 <= place % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(place % 10, "th")
+    return f"{place}{suffix}"
+
+
+def print_case2_physics(console: Console, result: Case2PhysicsResult) -> None:
+    """The cell's times and orders beside the paper's 19'56'', 2'28'' and "two earlier"."""
+    from depal.experiments.case2_physics import (
+        PAPER_ACTIONS_EARLIER,
+        PAPER_MEAN_CYCLE_S,
+        PAPER_SPEED,
+        PAPER_TIME_TO_REQUEST_S,
+    )
+    from depal.experiments.episode import Modality
+
+    requested = ", ".join(f"{b} (p={p:g})" for b, p in result.requests.items())
+    console.print(literal(
+        f"Case study 2 in the cell: w = {result.w:g}, requested {requested} at 0 s, every "
+        f"case to {result.trolley} ({', '.join(result.locations)})"))
+    console.print(literal(
+        f"labels {result.labels}, trolley exchange time {result.exchange_time:g} s, "
+        f"seed {result.seed}, {result.pallet}"))
+    table = Table(title_justify="left")
+    table.add_column("", justify="left")
+    table.add_column(f"paper ({PAPER_SPEED:g})", justify="right", style="dim")
+    for run in result.runs:
+        table.add_column(f"cell at {run.speed:g}", justify="right")
+    n = len(result.predicted.order(Modality.H_ONLY))
+    per_run = [(run, {r["box"]: r for r in result.requested(run)}) for run in result.runs]
+    for box in result.requests:
+        base = per_run[0][1][box]["place_h_only"] if per_run else n
+        paper_place = base - PAPER_ACTIONS_EARLIER
+        table.add_row(f"time to {box} stored", _minutes(PAPER_TIME_TO_REQUEST_S),
+                      *(_minutes(req[box]["stored_s"]) for _, req in per_run))
+        table.add_row(
+            f"{box} stored", f"{_nth(paper_place)} ({_actions(PAPER_ACTIONS_EARLIER)})",
+            *(f"{_nth(req[box]['place'])} ({_actions(req[box]['actions_earlier'])})"
+              if req[box]["place"] is not None else "not stored" for _, req in per_run))
+        table.add_row(f"per store up to {box}",
+                      f"{PAPER_TIME_TO_REQUEST_S / paper_place:.1f} s",
+                      *(f"{req[box]['per_store_s']:.1f} s" if req[box]["per_store_s"]
+                        else "-" for _, req in per_run))
+    table.add_row("mean cycle (SUMMARY)", _minutes(PAPER_MEAN_CYCLE_S),
+                  *(_minutes(run.summary.mean_cycle_s) for run in result.runs))
+    table.add_row("simulated time / cases", "",
+                  *(_minutes(run.per_case_s) for run in result.runs))
+    table.add_row("simulated time", "", *(_minutes(run.summary.sim_time_s)
+                                          for run in result.runs))
+    table.add_row(f"cases in {result.trolley}", f"{n} of {n}",
+                  *(f"{len(result.in_trolley(run))} of {n}" for run in result.runs))
+    table.add_row("trolley exchanges", "none", *(
+        f"{len(run.summary.exchanges)}" + (" (full at " + ", ".join(
+            f"{e.full_s:.0f}" for e in run.summary.exchanges) + " s)"
+            if run.summary.exchanges else "") for run in result.runs))
+    table.add_row("collapses", "", *(str(run.summary.collapses) for run in result.runs))
+    table.add_row("wall time", "", *(f"{run.summary.wall_time_s:.1f} s" for run in result.runs))
+    console.print(table)
+
+    orders = Table(title="Storing order", title_justify="left")
+    orders.add_column("step", justify="right")
+    orders.add_column("h only (Alg. 1)")
+    orders.add_column("h + l (Alg. 1)")
+    for run in result.runs:
+        orders.add_column(f"cell at {run.speed:g}")
+    columns = [result.predicted.order(Modality.H_ONLY), result.predicted.order(Modality.H_PLUS_L),
+               *(run.order for run in result.runs)]
+    for k in range(max(len(c) for c in columns)):
+        cells: list[RenderableType] = [str(k + 1)]
+        for column in columns:
+            name = column[k] if k < len(column) else ""
+            cells.append(literal((name, "bold" if name in result.requests else "")))
+        orders.add_row(*cells)
+    console.print(orders)
+    for run, req in per_run:
+        for box, r in req.items():
+            if r["place"] is None:
+                continue  # listed with the cases not stored
+            verdict = "as in the paper" if r["as_in_paper"] else (
+                f"the paper: {PAPER_ACTIONS_EARLIER}")
+            console.print(literal(
+                f"speed {run.speed:g}: {box} stored {_nth(r['place'])}, {_nth(r['place_h_only'])}"
+                f" by h alone, {_nth(r['place_predicted'])} predicted with the request: "
+                f"{_actions(r['actions_earlier'])} ({verdict})"))
+        for box, reason in run.summary.failed:
+            console.print(literal((f"speed {run.speed:g}: {box} not stored: {reason}", "red")))
+        for box, where in run.misplaced.items():
+            console.print(literal((f"speed {run.speed:g}: {box} came to rest {where}", "red")))
+
+
+def print_stability(console: Console, result: StabilityResult, seconds: float) -> None:
+    """Each strategy's waits beside what it left standing, one row each."""
+    data = result.to_json()
+    jolt = f", jolt test {data['jolt_g']:g} g" if data["jolt_g"] else ""
+    table = Table(
+        title=f"Stability: {data['runs']} pallets, seed {data['seed']}"
+              f"{' in physics' if data['physics'] else ''}{jolt}",
+        title_justify="left")
+    columns = ["strategy", "actions to request", "requests", "pillars / state",
+               "runs w/ pillars", "collapses", "underhung / state"]
+    if data["jolt_g"]:
+        columns += ["fragile / state", "runs w/ fragile"]
+    for name in columns:
+        table.add_column(name, justify="left" if name == "strategy" else "right")
+    for k, row in enumerate(data["arms"]):
+        wait, pillars = row["actions_to_request"], row["pillars_per_state"]
+        runs_with = sum(1 for run in result.per_arm(k) if any(run.pillars))
+        cells = [row["arm"], f"{wait['avg']:.2f} ± {wait['std']:.2f}", str(wait["n"]),
+                 f"{pillars['avg']:.3f}", f"{runs_with}/{data['runs']}",
+                 str(row["collapses"]["total"]) if data["physics"] else "-",
+                 f"{row['underhung_per_state']['avg']:.3f}" if data["physics"] else "-"]
+        if data["jolt_g"]:
+            cells += [f"{row['fragile_per_state']['avg']:.2f}",
+                      f"{row['runs_with_fragile']}/{data['runs']}"]
+        table.add_row(*cells)
+    console.print(table)
+    console.print(f"{seconds:.1f} s of wall time", style="dim")

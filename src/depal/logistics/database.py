@@ -14,11 +14,12 @@ docs/logistics.md.
 from __future__ import annotations
 
 import json
-import math
 import os
+import random
 import sqlite3
 import threading
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from importlib.resources import files
 from pathlib import Path
@@ -29,19 +30,28 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from depal.errors import DataError
 from depal.errors import read_json as _read_json
-from depal.logistics.errors import DatabaseInUse, LeaseLost, LogisticsError
+from depal.logistics.errors import (
+    DatabaseInUse,
+    LeaseLost,
+    LogisticsError,
+    sqlite_problem,
+)
 from depal.logistics.lease import Heartbeat, Lease, LeaseHolding
 from depal.logistics.opening import MODES, inspect, refusal
-from depal.logistics.reading import RowReading, product_row, run_row, seconds_text
+from depal.logistics.reading import RowReading, product_row, run_row
+from depal.logistics.requests import NO_PALLET as _NO_PALLET
+from depal.logistics.requests import RequestBook
+from depal.logistics.requests import seconds as _seconds
 from depal.logistics.rows import RowProblem, quoted, shown
 from depal.logistics.schema import (
     ADDED_COLUMNS,
+    AFTER_COLUMNS,
     MANIFEST_COLUMNS,
     SCHEMA,
     SCHEMA_VERSION,
     TABLES,
 )
-from depal.selection.limits import MAX_TEXT, safe_text
+from depal.selection.limits import MAX_TEXT
 from depal.selection.pallet import Pallet
 from htnexec.jsonfile import JsonInputError, parse_json
 
@@ -97,13 +107,6 @@ def _catalogue_problems(exc: ValidationError) -> list[str]:
     return problems
 
 
-def _seconds(value: float, what: str) -> float:
-    number = float(value)
-    if not math.isfinite(number) or number < 0:
-        raise LogisticsError(f"{what}: {value!r} must be a time >= 0 s")
-    return number
-
-
 def read_catalogue(path: str | os.PathLike[str] | None = None) -> Catalogue:
     """The catalogue of ``path`` (default: depal's), checked; :class:`DataError` with one line
     per problem. Reads no database (``depal db init`` checks the file before it makes one).
@@ -134,7 +137,7 @@ def read_catalogue(path: str | os.PathLike[str] | None = None) -> Catalogue:
     return catalogue
 
 
-class LogisticsDB(LeaseHolding, RowReading):
+class LogisticsDB(LeaseHolding, RequestBook, RowReading):
     """The supermarket's database; one connection, safe to share between threads.
 
     ``path`` is a file or ``":memory:"``. ``mode`` says what the file may be (see
@@ -171,24 +174,41 @@ class LogisticsDB(LeaseHolding, RowReading):
         self._heartbeat: Heartbeat | None = None
         self.lease_lost: str | None = None
         """Why this run's lease is no longer its own (None while it holds it)."""
+        self.on_notice: Callable[..., Any] | None = None
+        """Called as ``on_notice(kind, time, location=, box=, detail=)`` after each
+        :meth:`notice` is recorded (a site's broker link tells the site)."""
+        self.patience = RUN_PATIENCE_S
+        """How long a write of the run holding the lease waits for another process's lock
+        (other writers wait ``timeout``): a run's record is not given up lightly."""
+        self.on_busy: Callable[[float], Any] | None = None
+        """Called as ``on_busy(seconds)`` each ``timeout`` a write of the run has waited."""
+        self.write_failed: str | None = None
+        """What a write of the run holding the lease could not record, and why (the first
+        such write; None while every write went in). The run checks it between two ticks:
+        a primitive's exception alone would only fail that primitive."""
         if self.in_memory:
             target, uri = ":memory:", False
             self.mode = "create"
         else:
-            why = refusal(inspect(Path(self.path), SCHEMA_VERSION), self.path, self.mode,
-                          SCHEMA_VERSION)
+            state = inspect(Path(self.path), SCHEMA_VERSION, timeout=timeout)
+            why = refusal(state, self.path, self.mode, SCHEMA_VERSION)
             if why is not None:
                 raise LogisticsError(why)
             if self.mode == "create":
                 target, uri = self.path, False
             else:  # never makes a file; "read" is query_only below
                 target, uri = Path(self.path).resolve().as_uri() + "?mode=rw", True
+                if self.mode == "read" and not (state.writable and state.folder_writable) \
+                        and not Path(f"{self.path}-wal").exists():
+                    # a read-only file or folder (no -wal and -shm to be removed, or made)
+                    # and no -wal beside it: all of it is in the file, read as it is
+                    target = Path(self.path).resolve().as_uri() + "?mode=ro&immutable=1"
         try:
             self._conn = sqlite3.connect(
                 target, timeout=timeout, isolation_level=None, check_same_thread=False, uri=uri
             )
         except sqlite3.Error as exc:
-            raise LogisticsError(f"cannot open the database: {exc}") from None
+            raise LogisticsError(self._problem(exc, "cannot open the database")) from None
         try:
             self._conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
             if not self.in_memory and self.mode in ("create", "existing"):
@@ -210,15 +230,23 @@ class LogisticsDB(LeaseHolding, RowReading):
             self._tables = {name for (name,) in self._conn.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")}
             self._manifest_has = {r[1] for r in self._conn.execute("PRAGMA table_info(manifest)")}
-        except sqlite3.OperationalError as exc:
+            self._requests_have = {
+                r[1] for r in self._conn.execute("PRAGMA table_info(requests)")}
+        except sqlite3.Error as exc:
             self._conn.close()
-            raise LogisticsError(f"cannot open the database: {exc}") from None
-        except sqlite3.DatabaseError as exc:
-            self._conn.close()
-            raise LogisticsError(f"not a depal database ({exc})") from None
+            raise LogisticsError(self._problem(exc, "cannot open the database")) from None
         except BaseException:
             self._conn.close()
             raise
+
+    def _problem(self, exc: sqlite3.Error, opening: str = "", waited: float | None = None
+                 ) -> str:
+        """SQLite's error as one line (:func:`~depal.logistics.errors.sqlite_problem`);
+        ``opening``: what to say before an error with no plainer meaning."""
+        why = sqlite_problem(exc, self.path, self.timeout if waited is None else waited)
+        if opening and why.startswith("database error: "):
+            return f"{opening}: {why.removeprefix('database error: ')}"
+        return why
 
     def _create_schema(self) -> None:
         """Create the tables unless they are there; opening a ready file takes no write lock
@@ -229,10 +257,13 @@ class LogisticsDB(LeaseHolding, RowReading):
             if self._schema_version() < SCHEMA_VERSION or self._missing_tables():
                 for statement in SCHEMA:
                     cur.execute(statement)
-                have = {r[1] for r in cur.execute("PRAGMA table_info(manifest)")}
-                for column, kind in ADDED_COLUMNS.items():  # a file of an older depal
-                    if column not in have:
-                        cur.execute(f"ALTER TABLE manifest ADD COLUMN {column} {kind}")
+                for table, added in ADDED_COLUMNS.items():  # a file of an older depal
+                    have = {r[1] for r in cur.execute(f"PRAGMA table_info({table})")}
+                    for column, kind in added.items():
+                        if column not in have:
+                            cur.execute(f"ALTER TABLE {table} ADD COLUMN {column} {kind}")
+                for statement in AFTER_COLUMNS:
+                    cur.execute(statement)
                 cur.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     def _missing_tables(self) -> set[str]:
@@ -272,21 +303,56 @@ class LogisticsDB(LeaseHolding, RowReading):
     # -- transactions ------------------------------------------------------------------------
 
     @contextmanager
-    def _write(self) -> Iterator[sqlite3.Cursor]:
+    def _write(self, what: str | None = None) -> Iterator[sqlite3.Cursor]:
         """One write transaction, taken at once (BEGIN IMMEDIATE) and committed at the end;
-        a run's write first checks, in the same transaction, that its lease is its own."""
-        with self._lock, self._translated():
+        a run's write first checks, in the same transaction, that its lease is its own.
+        ``what`` says what the write records, for :attr:`write_failed`."""
+        with self._lock, self._translated(writing=True, what=what):
             cur = self._conn.cursor()
-            cur.execute("BEGIN IMMEDIATE")
+            self._begin_immediate(cur)
             try:
                 if self._lease_token is not None:
                     self._holds_lease(cur)
                 yield cur
+                cur.execute("COMMIT")
             except BaseException:
-                if self._conn.in_transaction:
+                if self._conn.in_transaction:  # also a COMMIT that failed: nothing written
                     self._conn.execute("ROLLBACK")
                 raise
-            cur.execute("COMMIT")
+
+    def _begin_immediate(self, cur: sqlite3.Cursor) -> None:
+        """Take the write lock, trying again every millisecond or so for up to ``timeout``
+        (:attr:`patience` for the run holding the lease), else :class:`_Busy`.
+
+        SQLite's own busy handler sleeps 100 ms between tries once it has waited 0.3 s, so
+        that under a stream of writers one of them kept missing the lock, for seconds at
+        1,000 requests a second (docs/benchmarks.md, "The logistics link under load"); here
+        each try waits at most :data:`_BUSY_TRY_MS` in SQLite, then sleeps a moment."""
+        if self.in_memory:
+            cur.execute("BEGIN IMMEDIATE")
+            return
+        run = self._lease_token is not None
+        limit = max(self.timeout, self.patience) if run else self.timeout
+        start = time.monotonic()
+        told = 1
+        cur.execute(f"PRAGMA busy_timeout = {_BUSY_TRY_MS}")
+        try:
+            while True:
+                try:
+                    cur.execute("BEGIN IMMEDIATE")
+                    return
+                except sqlite3.OperationalError as exc:
+                    waited = time.monotonic() - start
+                    if not _is_busy(exc):
+                        raise
+                    if waited >= limit:
+                        raise _Busy(limit) from exc
+                if run and self.on_busy is not None and waited >= told * self.timeout:
+                    told += 1
+                    self.on_busy(waited)
+                time.sleep(random.uniform(0.0002, 0.002))
+        finally:
+            cur.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
 
     @contextmanager
     def _read(self) -> Iterator[sqlite3.Cursor]:
@@ -301,17 +367,17 @@ class LogisticsDB(LeaseHolding, RowReading):
                     self._conn.execute("COMMIT")
 
     @contextmanager
-    def _translated(self) -> Iterator[None]:
+    def _translated(self, *, writing: bool = False, what: str | None = None
+                    ) -> Iterator[None]:
+        """SQLite's errors as :class:`LogisticsError` (:meth:`_problem`); a failed write of
+        the run holding the lease is kept in :attr:`write_failed`."""
         try:
             yield
-        except sqlite3.OperationalError as exc:
-            if "locked" in str(exc) or "busy" in str(exc):
-                raise LogisticsError(
-                    "the database is busy: another process kept it locked too long"
-                ) from exc
-            raise LogisticsError(f"database error: {exc}") from exc
         except sqlite3.Error as exc:
-            raise LogisticsError(f"database error: {exc}") from exc
+            why = self._problem(exc, waited=exc.waited if isinstance(exc, _Busy) else None)
+            if writing and self._lease_token is not None and self.write_failed is None:
+                self.write_failed = f"{what}: {why}" if what else why
+            raise LogisticsError(why) from exc
 
     # -- products ----------------------------------------------------------------------------
 
@@ -435,102 +501,6 @@ class LogisticsDB(LeaseHolding, RowReading):
             ).fetchall()
         return [r[0] for r in rows]
 
-    # -- requests ----------------------------------------------------------------------------
-
-    def request(self, box_or_barcode: str, priority: float, made: float | None = None) -> str:
-        """Request a case by id, or by barcode (the first such case not stored, preferring
-        one not requested yet); returns the case's id.
-
-        ``made`` is the run's simulated time, or None outside a run (the run stamps it with
-        :meth:`stamp_requests`). Refused for a priority outside [0, 1], a case not on the
-        pallet, or one already stored.
-        """
-        if not safe_text(box_or_barcode):
-            raise LogisticsError(f"request {quoted(box_or_barcode)}: a case id or barcode is "
-                                 f"printable text of 1 to {MAX_TEXT} characters")
-        value = float(priority)
-        if not 0.0 <= value <= 1.0:  # also refuses NaN
-            raise LogisticsError(
-                f"request {box_or_barcode}: priority {priority!r} must be in [0, 1]"
-            )
-        when = None if made is None else _seconds(made, f"request {box_or_barcode}: made")
-        with self._write() as cur:
-            box = self._resolve(cur, box_or_barcode)
-            cur.execute(
-                "INSERT INTO requests (box, asked, priority, made) VALUES (?, ?, ?, ?)",
-                (box, box_or_barcode, value, when),
-            )
-        return box
-
-    @staticmethod
-    def _resolve(cur: sqlite3.Cursor, text: str) -> str:
-        if cur.execute("SELECT 1 FROM manifest LIMIT 1").fetchone() is None:
-            raise LogisticsError(_NO_PALLET)
-        row = cur.execute(
-            "SELECT m.id, s.location, s.time FROM manifest m "
-            "LEFT JOIN stored s ON s.box = m.id WHERE m.id = ?",
-            (text,),
-        ).fetchone()
-        if row is not None:
-            if row[1] is not None:
-                raise LogisticsError(f"box {shown(row[0])}: already stored in {shown(row[1])} "
-                                     f"at {seconds_text(row[2])} s")
-            return str(row[0])
-        cases = cur.execute(
-            "SELECT m.id, s.location, s.time, "
-            "(SELECT COUNT(*) FROM requests r WHERE r.box = m.id AND r.met IS NULL) "
-            "FROM manifest m LEFT JOIN stored s ON s.box = m.id "
-            "WHERE m.barcode = ? ORDER BY m.seq",
-            (text,),
-        ).fetchall()
-        if not cases:
-            raise LogisticsError(
-                f"box {shown(text)}: not on the pallet (no case has this id or barcode)")
-        free = [c for c in cases if c[1] is None]
-        if not free:
-            if len(cases) == 1:
-                box, location, when = cases[0][:3]
-                raise LogisticsError(
-                    f"barcode {shown(text)}: its case {shown(box)} is already stored in "
-                    f"{shown(location)} at {seconds_text(when)} s"
-                )
-            ids = ", ".join(shown(c[0]) for c in cases)
-            raise LogisticsError(
-                f"barcode {shown(text)}: all its {len(cases)} cases ({ids}) are stored")
-        unrequested = [c for c in free if c[3] == 0]
-        return str((unrequested or free)[0][0])
-
-    def open_requests(self) -> dict[str, float]:
-        """Requested cases not met and not stored → their priority (the highest of several)."""
-        with self._read() as cur:
-            rows = cur.execute(
-                "SELECT box, MAX(priority) FROM requests "
-                "WHERE met IS NULL AND box NOT IN (SELECT box FROM stored) "
-                "AND typeof(box) = 'text' AND typeof(priority) IN ('integer', 'real') "
-                "AND priority BETWEEN 0 AND 1 "
-                "GROUP BY box ORDER BY MIN(n)"
-            ).fetchall()
-        return {r[0]: float(r[1]) for r in rows if r[0].isprintable()}
-
-    def stamp_requests(self, now: float) -> None:
-        """Give ``made = now`` (the run's simulated time) to requests made outside the run."""
-        when = _seconds(now, "stamp_requests")
-        with self._write() as cur:
-            cur.execute("UPDATE requests SET made = ? WHERE made IS NULL", (when,))
-
-    def meet_request(self, box: str, time: float) -> None:
-        """Mark the open requests for ``box`` met at ``time``; none open: nothing to do."""
-        when = _seconds(time, f"box {box}: met")
-        with self._write() as cur:
-            self._meet(cur, box, when)
-
-    @staticmethod
-    def _meet(cur: sqlite3.Cursor, box: str, when: float) -> None:
-        cur.execute(
-            "UPDATE requests SET met = ?, made = COALESCE(made, ?) WHERE box = ? AND met IS NULL",
-            (when, when, box),
-        )
-
     # -- the store log -----------------------------------------------------------------------
 
     def record_stored(self, box: str, barcode: str | None, location: str, time: float) -> None:
@@ -540,7 +510,8 @@ class LogisticsDB(LeaseHolding, RowReading):
         may repeat the last record). Refused for a case not on the pallet.
         """
         when = _seconds(time, f"box {box}: time")
-        with self._write() as cur:
+        unrecorded = f"box {box}: let go in {location} at {when:.1f} s, not recorded"
+        with self._write(unrecorded) as cur:
             if cur.execute("SELECT 1 FROM manifest WHERE id = ?", (box,)).fetchone() is None:
                 raise LogisticsError(f"box {box}: not on the pallet")
             cur.execute(
@@ -564,11 +535,13 @@ class LogisticsDB(LeaseHolding, RowReading):
         there) or ``operator`` (a case the arm cannot reach, e.g. dropped on the floor).
         """
         when = _seconds(time, f"notice {kind}: time")
-        with self._write() as cur:
+        with self._write(f"notice {kind} at {when:.1f} s, not recorded") as cur:
             cur.execute(
                 "INSERT INTO notices (time, kind, location, box, detail) VALUES (?, ?, ?, ?, ?)",
                 (when, kind, location, box, detail),
             )
+        if self.on_notice is not None:  # recorded first: what is told is in the database
+            self.on_notice(kind, when, location=location, box=box, detail=detail)
 
     def notices(self) -> list[dict[str, Any]]:
         """Every :meth:`notice`, oldest first."""
@@ -594,7 +567,7 @@ class LogisticsDB(LeaseHolding, RowReading):
         for key, value in kv.items():
             if value is not None and not isinstance(value, str | int | float):
                 raise TypeError(f"set_run: {key} must be a str, number or None, not {value!r}")
-        with self._write() as cur:
+        with self._write(f"the run's {', '.join(kv)}, not recorded") as cur:
             cur.executemany(
                 "INSERT INTO run (key, value) VALUES (?, ?) "
                 "ON CONFLICT (key) DO UPDATE SET value = excluded.value",
@@ -626,6 +599,25 @@ class LogisticsDB(LeaseHolding, RowReading):
 
 
 
-_NO_PALLET = "no pallet recorded (import one with 'depal db import-manifest')"
+def _is_busy(exc: sqlite3.OperationalError) -> bool:
+    """Whether SQLite gave up waiting for another connection's lock."""
+    return "locked" in str(exc) or "busy" in str(exc)
+
+
+class _Busy(sqlite3.OperationalError):
+    """The write lock was not had within the time allowed (``waited``, in seconds)."""
+
+    def __init__(self, waited: float) -> None:
+        super().__init__("database is locked")
+        self.waited = waited
+
+
+_BUSY_TRY_MS = 5
+"""How long one try for the write lock waits inside SQLite (see ``_begin_immediate``)."""
+RUN_PATIENCE_S = 60.0
+"""How long a write of the run holding the lease waits for another process's lock
+(:attr:`LogisticsDB.patience`): long enough for a backup or a person's short
+transaction, short enough that a forgotten one does not hold the cell up unseen."""
+
 _MAX_PREFIX = 14
 """The longest barcode prefix a product has (``Product.barcode_prefix``)."""

@@ -36,7 +36,7 @@ class RowReading:
 
     def _manifest_rows(self, cur: sqlite3.Cursor) -> list[tuple[Box | None, RowProblem | None]]:
         """Each manifest row as a case, or None and what is wrong with it."""
-        columns = ", ".join(c if c in self._manifest_has or c not in ADDED_COLUMNS else
+        columns = ", ".join(c if c in self._manifest_has or c not in ADDED_COLUMNS["manifest"] else
                             ("NULL" if c == "label_face" else "1")  # a file of schema 2
                             for c in MANIFEST_COLUMNS.split(", "))
         rows = cur.execute(f"SELECT seq, {columns} FROM manifest ORDER BY seq").fetchall()

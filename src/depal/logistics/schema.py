@@ -4,11 +4,17 @@ from __future__ import annotations
 
 from depal.logistics.lease import LEASE_TABLE
 
-__all__ = ["ADDED_COLUMNS", "MANIFEST_COLUMNS", "SCHEMA", "SCHEMA_VERSION", "TABLES"]
+__all__ = ["ADDED_COLUMNS", "AFTER_COLUMNS", "MANIFEST_COLUMNS", "REQUEST_SOURCES", "SCHEMA",
+           "SCHEMA_VERSION", "TABLES"]
 
-SCHEMA_VERSION = 4
+SCHEMA_VERSION = 5
 """``PRAGMA user_version`` of a depal database; a newer file is refused, not altered.
-3: the manifest's label columns; 4: the ``lease`` table (one run per database)."""
+3: the manifest's label columns; 4: the ``lease`` table (one run per database); 5: a
+request's ``source`` and ``ref``."""
+
+REQUEST_SOURCES = ("db", "broker", "cli")
+"""How a request reached the cell: written into the database (``depal request``, the API),
+received from the site's broker, or given to the run itself (``depal run --request``)."""
 
 SCHEMA = (
     """CREATE TABLE IF NOT EXISTS products (
@@ -34,7 +40,9 @@ SCHEMA = (
         asked TEXT NOT NULL,
         priority REAL NOT NULL CHECK (priority BETWEEN 0 AND 1),
         made REAL,
-        met REAL
+        met REAL,
+        source TEXT NOT NULL DEFAULT 'db',
+        ref TEXT
     )""",
     "CREATE INDEX IF NOT EXISTS requests_box ON requests (box)",
     """CREATE TABLE IF NOT EXISTS stored (
@@ -64,5 +72,14 @@ MANIFEST_COLUMNS = (
     "id, barcode, weight, size_x, size_y, size_z, center_x, center_y, center_z, yaw, "
     "label_face, label_readable"
 )
-ADDED_COLUMNS = {  # schema 3: the manifest's labels
-    "label_face": "TEXT", "label_readable": "INTEGER NOT NULL DEFAULT 1"}
+ADDED_COLUMNS = {
+    "manifest": {"label_face": "TEXT", "label_readable": "INTEGER NOT NULL DEFAULT 1"},  # 3
+    "requests": {"source": "TEXT NOT NULL DEFAULT 'db'", "ref": "TEXT"},  # 5
+}
+"""Columns a file of an older depal gains when opened to write, table by table."""
+AFTER_COLUMNS = (
+    # a request's ref (a broker message's id) is recorded once: a message delivered twice
+    # (QoS 1 is at least once) adds no second request
+    "CREATE UNIQUE INDEX IF NOT EXISTS requests_ref ON requests (ref) WHERE ref IS NOT NULL",
+)
+"""Statements that need :data:`ADDED_COLUMNS` in place."""

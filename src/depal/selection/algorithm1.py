@@ -19,6 +19,7 @@ from depal.selection.graph import DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck, geometric_grasp
 from depal.selection.pallet import Pallet
 from depal.selection.scores import combined_score, position_priority, request_priority
+from depal.selection.strategies import Strategy, stable_order
 from depal.selection.validation import request_problems, weight_problems
 
 __all__ = [
@@ -126,8 +127,14 @@ def select(
     *,
     evaluate_all: bool = False,
     graph: DependencyGraph | None = None,
+    strategy: Strategy | str = Strategy.H_PLUS_L,
 ) -> SelectionResult:
     """One run of Algorithm 1 over the perceived ``boxes``.
+
+    ``strategy`` (:mod:`depal.selection.strategies`) is the order the grasp check is asked
+    in: the paper's Eq. 3 (``h_plus_l``, the default), h alone (``h_only``: requests are
+    ignored, s = h) or ``stable`` (the blockers of open requests first, pillars avoided;
+    s is still reported as Eq. 3 gives it).
 
     ``selected`` is None only when no box can be grasped. With ``evaluate_all`` every box's
     graspability is reported (``depal select`` shows it); otherwise, as in the paper, the
@@ -142,8 +149,11 @@ def select(
     graph = graph if graph is not None else build_graph(box_list)
     h = position_priority(box_list)
     l_of = request_priority(graph, request_list)
-    s = {box_id: combined_score(h[box_id], l_of[box_id], w) for box_id in h}
-    order = score_order(s)
+    strategy = Strategy(strategy)
+    weight = 0.0 if strategy is Strategy.H_ONLY else w
+    s = {box_id: combined_score(h[box_id], l_of[box_id], weight) for box_id in h}
+    order = (stable_order(box_list, graph, h, l_of) if strategy is Strategy.STABLE
+             else score_order(s))
 
     by_id = {b.id: b for b in box_list}
     modes: dict[str, GraspMode | None] = {}

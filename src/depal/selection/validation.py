@@ -18,6 +18,7 @@ from depal.selection.geometry import (
     OVERLAP_MIN,
     STACK_GAP,
     extents,
+    footprint_pair_chunks,
     grid_pair_chunks,
     rectangles_penetration,
 )
@@ -46,6 +47,47 @@ def pallet_problems(boxes: Sequence[Box]) -> list[str]:
         problems.append(f"box {boxes[i].id}: bottom at z={lo[i, 2]:.3f} m is below the floor (z=0)")
 
     supported = np.abs(lo[:, 2]) <= STACK_GAP
+    if not _supported_if_apart(boxes, lo, hi, supported):
+        # some cases interpenetrate: list them in the grid's order, as always
+        supported = np.abs(lo[:, 2]) <= STACK_GAP
+        if _list_clashes(boxes, lo, hi, supported, problems):
+            return problems
+    for i in np.flatnonzero(~supported):
+        if lo[i, 2] >= -STACK_GAP:
+            problems.append(
+                f"box {boxes[i].id}: floats: its bottom at z={lo[i, 2]:.3f} m is neither on the "
+                "floor nor within 1 cm of another box's top"
+            )
+    return problems
+
+
+def _supported_if_apart(
+    boxes: Sequence[Box], lo: np.ndarray, hi: np.ndarray, supported: np.ndarray
+) -> bool:
+    """Mark the boxes that rest on another; False, and ``supported`` half done, as soon as
+    two cases interpenetrate (then :func:`_list_clashes` starts again, in order).
+
+    Each pair of overlapping footprints is found once (with the same arithmetic as
+    :func:`_list_clashes`) and tested both ways: the pallets that pass are the same.
+    """
+    loz, hiz = np.ascontiguousarray(lo[:, 2]), np.ascontiguousarray(hi[:, 2])
+    for a, b in footprint_pair_chunks(lo, hi):  # remembered for G and the grasp check
+        clash = np.minimum(hiz[a], hiz[b]) - np.maximum(loz[a], loz[b]) > OVERLAP_MIN
+        for i, j in zip(a[clash].tolist(), b[clash].tolist(), strict=True):
+            first, second = boxes[min(i, j)], boxes[max(i, j)]
+            if not ((first.yaw or second.yaw) and _yawed_apart(first, second)):
+                return False
+        supported[a[np.abs(loz[a] - hiz[b]) <= STACK_GAP]] = True
+        supported[b[np.abs(loz[b] - hiz[a]) <= STACK_GAP]] = True
+    return True
+
+
+def _list_clashes(
+    boxes: Sequence[Box], lo: np.ndarray, hi: np.ndarray, supported: np.ndarray,
+    problems: list[str],
+) -> bool:
+    """Append a line per pair of interpenetrating cases and mark the supported boxes; True
+    when it stopped at :data:`MAX_CLASHES`."""
     clashes = 0
     for a, b in grid_pair_chunks(lo[:, :2], hi[:, :2]):  # a part at a time: bounded memory
         overlap = np.minimum(hi[a], hi[b]) - np.maximum(lo[a], lo[b])
@@ -59,7 +101,7 @@ def pallet_problems(boxes: Sequence[Box]) -> list[str]:
             if clashes == MAX_CLASHES:
                 problems.append(f"pallet: more than {MAX_CLASHES} pairs of cases interpenetrate; "
                                 "the rest are not listed")
-                return problems
+                return True
             clashes += 1
             x, y, z = (1000 * (np.minimum(hi[i], hi[j]) - np.maximum(lo[i], lo[j]))).round()
             problems.append(
@@ -69,13 +111,7 @@ def pallet_problems(boxes: Sequence[Box]) -> list[str]:
 
         resting = footprint & (np.abs(lo[a, 2] - hi[b, 2]) <= STACK_GAP)
         supported[a[resting]] = True
-    for i in np.flatnonzero(~supported):
-        if lo[i, 2] >= -STACK_GAP:
-            problems.append(
-                f"box {boxes[i].id}: floats: its bottom at z={lo[i, 2]:.3f} m is neither on the "
-                "floor nor within 1 cm of another box's top"
-            )
-    return problems
+    return False
 
 
 def _yawed_apart(first: Box, second: Box) -> bool:

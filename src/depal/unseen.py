@@ -1,0 +1,43 @@
+"""What the cameras cannot see under a case: the supports a perceived load implies.
+
+A case believed to stand higher than anything seen under it stands on something no camera
+sees; :func:`over_unseen` names it and the cases that unseen support may stand on, which
+the dependency graph must not let the arm lift first.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from depal.cell.perception import SNAP
+from depal.selection.cases import Box
+from depal.selection.geometry import extents
+from depal.selection.graph import SIDE_SLACK
+
+__all__ = ["over_unseen"]
+
+
+def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
+    """(under, over) for each case ``over`` believed to stand higher than anything seen
+    under it and above the pallet's top ``floor`` (a case the cameras cannot see carries
+    it), and each case ``under`` lower under its footprint: the unseen case may stand on
+    ``under``, which lifted would drag it and ``over`` down."""
+    if len(boxes) < 2:
+        return []
+    lo, hi = extents(boxes)
+    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
+    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    # [i, j]: j's top lies under i's footprint, lower than i's bottom
+    under = (ox > SIDE_SLACK) & (oy > SIDE_SLACK) & (hi[None, :, 2] < lo[:, None, 2] + SNAP)
+    np.fill_diagonal(under, False)
+    out = []
+    for i, b in enumerate(boxes):
+        if lo[i, 2] < floor + SNAP:
+            continue  # on the pallet
+        tops = hi[under[i], 2]
+        if len(tops) and float(tops.max()) > lo[i, 2] - SNAP:
+            continue  # on what is seen under it
+        out += [(boxes[j].id, b.id) for j in np.flatnonzero(under[i])]
+    return out
