@@ -256,9 +256,12 @@ def test_without_resume_a_stale_lease_is_todays_refusal_and_nothing_is_dropped(
 @needs_cell
 def test_ctrl_c_releases_the_lease(tmp_path: Path) -> None:
     path = tmp_path / "int.sqlite"
+    # Ctrl-C's default action in the child even when this test runs in a background job
+    # (a shell's `cmd &` starts it with SIGINT ignored, and a child inherits that)
     run = subprocess.Popen([*DEPAL, "run", "--boxes", "3", "--db", str(path)],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           env=_env())
+                           env=_env(),
+                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert run.stdout is not None
     for line in run.stdout:
         if " stored " in line:
