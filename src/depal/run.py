@@ -107,8 +107,9 @@ class RunConfig:
     what the resumed run used."""
     w: float = 0.5
     """Weight of the request priority l in Eq. 3."""
-    strategy: str = "h_plus_l"
-    """How Algorithm 1 orders the cases (:class:`~depal.selection.strategies.Strategy`)."""
+    strategy: str | None = None
+    """How Algorithm 1 orders the cases (:class:`~depal.selection.strategies.Strategy`);
+    None: ``h_plus_l``, or what the resumed run used."""
     fault_drop: float | None = None
     """Chance per transfer that the case drops in transit; None: 0, or the resumed run's."""
     db: str | Path | None = None
@@ -335,6 +336,7 @@ class DepalletizingRun:
             self.speed = float(cfg.speed if cfg.speed is not None else info.get("speed", 1.0))
             self.fault_drop = float(cfg.fault_drop if cfg.fault_drop is not None
                                     else info.get("fault_drop", 0.0))
+            self.strategy = str(cfg.strategy or info.get("strategy", "h_plus_l"))
             cfg.pallet_source = str(info.get("pallet", cfg.db))
             self.start_time = float(info.get("sim_time", 0.0))
         else:
@@ -356,9 +358,15 @@ class DepalletizingRun:
                     self._warn(w)
                 stored_before = db.stored_ids()
             self.start_time = 0.0
+            self.strategy = cfg.strategy or "h_plus_l"
             db.set_run(pallet=cfg.pallet_source or "given", seed=cfg.seed, speed=self.speed,
                        w=cfg.w, fault_drop=self.fault_drop, read_chance=cfg.read_chance,
-                       boxes=len(manifest.boxes), sim_time=0.0)
+                       boxes=len(manifest.boxes), sim_time=0.0, strategy=self.strategy)
+        from depal.selection.strategies import Strategy
+
+        if self.strategy not in {x.value for x in Strategy}:
+            raise RunError(f"strategy {self.strategy!r}: one of "
+                           f"{', '.join(x.value for x in Strategy)}")
         self.manifest = manifest
         self.stored_before = [b.id for b in manifest.boxes if b.id in stored_before]
         self.pallet = Pallet.model_construct(
@@ -391,7 +399,7 @@ class DepalletizingRun:
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
                                    on_stored=self._stored, warn=self._warn)
         self.backend.stored_before = set(self.stored_before)
-        self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w, strategy=cfg.strategy,
+        self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w, strategy=self.strategy,
                                  requests=cfg.requests, exclude=self.stored_before,
                                  warn=self._warn, exchange_time=cfg.exchange_time)
         from depal.task_files import default_tasks

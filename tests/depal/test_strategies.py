@@ -98,3 +98,17 @@ def test_the_stability_experiment_without_physics(capsys) -> None:
     assert stable["pillars_per_state"]["avg"] <= fast["pillars_per_state"]["avg"]
     assert data["physics"] is False
     assert main(["experiment", "stability", "--strategies", "h_only,nope"]) == 2
+
+
+def test_a_run_keeps_its_strategy_across_a_resume(tmp_path) -> None:
+    from depal.run import DepalletizingRun, RunConfig, RunError
+
+    db = tmp_path / "r.sqlite"
+    with DepalletizingRun(RunConfig(db=db, boxes=3, strategy="stable", max_stores=1),
+                          warn=lambda text: None) as job:
+        assert job.run().stored == 1
+    with DepalletizingRun(RunConfig(db=db, resume=True), warn=lambda text: None) as job:
+        assert job.loop.strategy == "stable"
+        assert job.run().ok
+    with pytest.raises(RunError, match="strategy 'fast': one of h_only, h_plus_l, stable"):
+        DepalletizingRun(RunConfig(strategy="fast"), warn=lambda text: None)
