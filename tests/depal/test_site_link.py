@@ -105,6 +105,7 @@ def test_events_made_while_the_broker_is_down_are_published_in_order(broker, lis
         assert link.pending >= 20  # kept, not lost
         broker.start()
         assert link.flush(15) == 0
+        assert link.sent >= 22  # 21 events and the status, acknowledged (some maybe twice)
         assert listener.wait_for(lambda: len(listener.events("c1")) == 21, 15)
         events = listener.events("c1")
         assert [e["seq"] for e in events] == list(range(1, 22))

@@ -108,7 +108,8 @@ class BrokerLink:
         self._ever_connected = threading.Event()
         self._acked: set[int] = set()
         self._closing = False
-        self._sent = 0
+        self.sent = 0
+        """Messages the broker has acknowledged."""
         self._client = client = mqtt.Client(
             mqtt.CallbackAPIVersion.VERSION2, client_id=f"depal-cell-{self.cell}",
             clean_session=False, protocol=mqtt.MQTTv311)
@@ -229,7 +230,7 @@ class BrokerLink:
                 self._acked.discard(info.mid)
                 if self._outbox and self._outbox[0] is head:
                     self._outbox.popleft()
-                    self._sent += 1
+                    self.sent += 1
                 self._cond.notify_all()
 
     # -- in ----------------------------------------------------------------------------------
