@@ -156,7 +156,8 @@ def test_no_module_is_much_over_600_lines_unless_it_is_one_concept() -> None:
 
 
 @pytest.mark.parametrize("package", ["depal", "depal.selection", "depal.cell", "depal.logistics",
-                                     "depal.site", "depal.site.link", "depal.site.reporting"])
+                                     "depal.site", "depal.site.link", "depal.site.reporting",
+                                     "depal.experiments"])
 def test_importing_a_part_loads_no_simulator(package: str) -> None:
     code = (f"import sys, {package}\n"
             f"print(','.join(m for m in {ROBOTICS!r} if m in sys.modules))")
