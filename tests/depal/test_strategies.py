@@ -112,3 +112,9 @@ def test_a_run_keeps_its_strategy_across_a_resume(tmp_path) -> None:
         assert job.run().ok
     with pytest.raises(RunError, match="strategy 'fast': one of h_only, h_plus_l, stable"):
         DepalletizingRun(RunConfig(strategy="fast"), warn=lambda text: None)
+
+
+def test_the_command_line_spells_every_strategy() -> None:
+    from depal.cli.run import STRATEGIES
+
+    assert tuple(s.value for s in Strategy) == STRATEGIES

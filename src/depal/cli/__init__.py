@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from depal.cli.logistics import LOGISTICS_HANDLERS, add_logistics_commands
-from depal.cli.run import RUN_HANDLERS, add_run_command, bounded, positive_int
+from depal.cli.run import RUN_HANDLERS, STRATEGIES, add_run_command, bounded, positive_int
 from depal.cli.stability import STRATEGY_HELP, add_stability_command
 from depal.errors import DataError
 from htnexec.errors import ConfigurationError
@@ -82,7 +82,7 @@ def _parser() -> argparse.ArgumentParser:
         help="a requested case and its priority in [0, 1]; repeat for several",
     )
     select.add_argument("--w", type=float, default=0.5, help="weight of l in Eq. 3 (default 0.5)")
-    select.add_argument("--strategy", choices=["h_only", "h_plus_l", "stable"],
+    select.add_argument("--strategy", choices=STRATEGIES,
                         default="h_plus_l", help="the order of the grasp checks (default "
                                                  "h_plus_l): " + STRATEGY_HELP)
     select.add_argument("--json", nargs="?", const="-", metavar="OUT.json",
@@ -121,7 +121,7 @@ def _parser() -> argparse.ArgumentParser:
         default="executive",
         help="run Algorithm 1 directly or through htnexec's executive",
     )
-    table1.add_argument("--strategy", choices=["h_plus_l", "stable"], default="h_plus_l",
+    table1.add_argument("--strategy", choices=STRATEGIES[1:], default="h_plus_l",
                         help="the request-aware modality's order (default h_plus_l, the "
                              "paper's Eq. 3; stable: docs/selection.md); the baseline is "
                              "h only")

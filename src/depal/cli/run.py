@@ -34,6 +34,9 @@ __all__ = ["RUN_HANDLERS", "add_run_command", "native_output_hidden"]
 # load the simulator (a test checks that they agree)
 DEFAULT_SEED = 0
 DEFAULT_BOXES = 8
+STRATEGIES = ("h_only", "h_plus_l", "stable")
+"""``depal.selection.strategies.Strategy``'s values, spelled here so that building the
+parser loads no numpy (a test checks they agree)."""
 PAPER_CYCLE_S = 148.0
 """The paper's cell at 4 % of the maximum speed: 2'28'' per box on average, as the paper reports."""
 
@@ -116,7 +119,7 @@ def add_run_command(commands: Any) -> None:
                      metavar="BOX=P[@SECONDS]",
                      help="a request the run itself makes: case id or barcode BOX with "
                           "priority P, at SECONDS of simulated time (default 0); repeatable")
-    run.add_argument("--strategy", choices=["h_only", "h_plus_l", "stable"], default=None,
+    run.add_argument("--strategy", choices=STRATEGIES, default=None,
                      help="how Algorithm 1 orders the cases (default h_plus_l, the paper's "
                           "Eq. 3); stable: blockers of requests first, pillars avoided")
     run.add_argument("--broker", metavar="HOST:PORT",

@@ -12,7 +12,10 @@ import os
 import time
 from typing import Any
 
-__all__ = ["STRATEGY_HELP", "add_stability_command", "cmd_stability", "strategy_names"]
+from depal.cli.run import STRATEGIES
+
+__all__ = ["STRATEGIES", "STRATEGY_HELP", "add_stability_command", "cmd_stability",
+           "strategy_names"]
 
 STRATEGY_HELP = ("h_only (s = h, requests ignored), h_plus_l (the paper's Eq. 3) or stable "
                  "(blockers of requests first, pillars avoided; docs/selection.md)")
@@ -43,7 +46,7 @@ def add_stability_command(which: Any, weights: Any, positive_int: Any, bounded: 
                            metavar="W,W,...",
                            help="weights of h+l (default 0.1,0.3,0.5,0.7,0.9)")
     stability.add_argument("--strategies", type=strategy_names,
-                           default=["h_only", "h_plus_l", "stable"], metavar="S,S,...",
+                           default=list(STRATEGIES), metavar="S,S,...",
                            help="which to run (default all three): " + STRATEGY_HELP)
     stability.add_argument("--seed", type=int, default=0, help="seed of the first pallet")
     stability.add_argument("--jobs", type=positive_int, default=None,

@@ -106,6 +106,12 @@ class RequestSpec:
     window: float = 0.8
     """Requests arrive at a step drawn uniformly from the first ``window`` of the run."""
 
+    def arrivals(self, rng: np.random.Generator, n: int) -> list[int]:
+        """The steps at which requests arrive in a run of ``n`` stores, in order."""
+        horizon = max(1, round(self.window * n))
+        count = rng.integers(self.count[0], self.count[1] + 1)
+        return sorted(int(k) for k in rng.integers(0, horizon, size=count))
+
 
 @dataclass
 class EpisodeResult:
@@ -131,8 +137,7 @@ def run_episode(
     """Depalletize ``pallet`` in both modalities, with the same requests at the same steps."""
     spec = requests or RequestSpec()
     n = len(pallet.boxes)
-    horizon = max(1, round(spec.window * n))
-    arrivals = sorted(rng.integers(0, horizon, size=rng.integers(spec.count[0], spec.count[1] + 1)))
+    arrivals = spec.arrivals(rng, n)
     engines = {m: engine(pallet, w, m) for m in Modality}
     asked: dict[Modality, dict[str, int]] = {m: {} for m in Modality}
     result = EpisodeResult(requests=[])

@@ -78,9 +78,7 @@ def _one_run(job: tuple[int, int, Sequence[Arm], PalletSpec | None, RequestSpec 
     rng = np.random.default_rng([seed, r, 1])
     spec = request_spec or RequestSpec()
     n = len(pallet.boxes)
-    horizon = max(1, round(spec.window * n))
-    arrivals = sorted(rng.integers(0, horizon, size=rng.integers(spec.count[0],
-                                                                 spec.count[1] + 1)))
+    arrivals = spec.arrivals(rng, n)
     counter = PillarCounter(pallet.boxes)
     left = [{b.id: b for b in pallet.boxes} for _ in arms]
     pending: list[dict[str, float]] = [{} for _ in arms]
