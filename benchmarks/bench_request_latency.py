@@ -1,7 +1,7 @@
 """From a request made in another process to its effect on the run: wall milliseconds.
 
     .venv/bin/python benchmarks/bench_request_latency.py [--seed 3] [--requests 70]
-        [--broker] [--slice 0.5] [--json OUT.json]
+        [--broker] [--slice 0.5] [--watch 0.02 | --no-watch] [--json OUT.json]
 
 A real ``DepalletizingRun`` (this process) depalletizes the generated 1 m pallet of
 ``--seed`` with a ``--db`` file. A second process, at random wall times (every 0.3–1.7 s),
@@ -12,12 +12,12 @@ Mosquitto and the two ways are ``depal request BOX --priority P --broker HOST:PO
 c1`` and ``depal.site.link.send_request`` (QoS 1, returns on the broker's acknowledgement).
 Each request's priority is higher than every earlier one, so each changes the world.
 
-The run subscribes to the executive's events and notes ``time.time()`` when the world
-change ``[box, "requested", old, P]`` comes (the sensor wrote it) and when the next
-``select_next`` starts. Latencies: world write − the request returned (API: just after the
+The run listens to its world and notes ``time.time()`` when ``box.requested = P`` is
+written (by the run's request thread, or by the sensor with ``--no-watch``) and when the
+next ``select_next`` starts. Latencies: world write − the request returned (API: just after the
 commit; CLI: after the process exited, so it can be negative), world write − launched,
 next selection − returned. The run's ticks are timed too (what each long one spent its
-wall time on), since a request waits for the next tick's sensor.
+wall time on), since without the thread a request waits for the next tick's sensor.
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ class Timers:
     def wrap(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
         import threading
 
-        main = threading.get_ident()  # the run's thread: a poll thread's calls are not its
+        main = threading.get_ident()  # the run's thread: the request thread's calls are not its
 
         def timed(*args: Any, **kwargs: Any) -> Any:
             if threading.get_ident() != main:
@@ -136,19 +136,17 @@ class Timers:
 class Watch:
     """The run's events and ticks, in wall time."""
 
-    def __init__(self, fresh: bool = False, poll_s: float | None = None) -> None:
+    def __init__(self) -> None:
         self.requested: list[tuple[str, float, float]] = []  # box, priority, time.time()
         """From the executive's WORLD events (emitted in the tick whose sensor wrote it)."""
         self.written: list[tuple[str, float, float]] = []
         """From the world's own change listener: the moment of ``World.set``, any thread."""
-        self.poll_s = poll_s
         self.selections: list[float] = []
         self.ticks: list[dict[str, Any]] = []
         self.timers = Timers()
         self.steps: dict[str, float] = defaultdict(float)
         self.selects: list[tuple[float, dict[str, float]]] = []
         """Each run of Algorithm 1: ``time.time()`` and the requests the world held then."""
-        self.fresh = fresh
         self._tick_start: float | None = None
         self._running: list[str] = []
 
@@ -174,8 +172,6 @@ class Watch:
                 self.written.append((str(entity), float(new), time.time()))
 
         ex.world.subscribe(written)
-        if self.poll_s is not None:
-            self._poll_thread(job)
         sensors = list(ex.sensors)
 
         def first_sensor(ex_: Any, _sense: Callable[..., Any] = sensors[0]) -> Any:
@@ -202,36 +198,12 @@ class Watch:
         select = t.wrap("Algorithm 1 (select)", job.loop._select)
 
         def noted_select(world: Any) -> Any:
-            if self.fresh:  # the proposed fix: read the requests just before Algorithm 1
-                job.loop._requests(world, job.cell.time)
             given = {e: a["requested"] for e, a in list(world.data.items()) if "requested" in a}
             self.selects.append((time.time(), given))
             return select(world)
 
         job.loop._select = noted_select
         job.db._conn = _TimedConnection(job.db._conn, t)
-
-    def _poll_thread(self, job: Any) -> None:
-        """The other proposed fix, tried: a thread polls the database every ``poll_s`` and
-        writes the world (``World.set`` is thread-safe and wakes the executive), so a
-        request does not wait for the tick to end. (A prototype: the sensor still
-        reconciles each tick.)"""
-        import threading
-
-        world, period = job.executive.world, float(self.poll_s or 0.02)
-
-        def poll() -> None:
-            while not self.stopping.wait(period):
-                try:
-                    found = job.db.open_requests()
-                except Exception:  # closed at the end of the run
-                    return
-                for box, p in found.items():
-                    if not world.get(box, "stored"):
-                        world.set(box, "requested", p)
-
-        self.stopping = threading.Event()
-        threading.Thread(target=poll, name="request-poll", daemon=True).start()
 
     def _close_tick(self, ex: Any) -> None:
         now = time.time()
@@ -282,8 +254,7 @@ def _broker(wanted: bool) -> Iterator[str | None]:
 
 
 def measure(seed: int, count: int, use_broker: bool, slice_s: float,
-            gaps: tuple[float, float], fresh: bool = False,
-            poll_s: float | None = None) -> dict[str, Any]:
+            gaps: tuple[float, float], watch_s: float | None = 0.02) -> dict[str, Any]:
     import logging
 
     logging.disable(logging.WARNING)
@@ -291,7 +262,7 @@ def measure(seed: int, count: int, use_broker: bool, slice_s: float,
     from depal.selection.generator import PalletSpec, generate_pallet
 
     pallet = generate_pallet(seed, PalletSpec(height_z=1.0))
-    watch = Watch(fresh, poll_s)
+    watch = Watch()
     ctx = mp.get_context("spawn")
     go, stop, out = ctx.Event(), ctx.Event(), ctx.Queue()
     with tempfile.TemporaryDirectory(prefix="depal-latency-") as tmp, \
@@ -299,6 +270,7 @@ def measure(seed: int, count: int, use_broker: bool, slice_s: float,
         path = str(Path(tmp) / "run.sqlite")
         config = RunConfig(pallet=pallet, pallet_source=f"seed {seed}", seed=seed, db=path,
                            max_sim_s=3600.0, slice_s=slice_s, broker=address,
+                           request_watch_s=watch_s,
                            cell="c1" if address else None)
         job = DepalletizingRun(config, on_event=watch.on_event, warn=lambda _t: None)
         asking = ctx.Process(target=requester, args=(path, address, "c1", count, gaps, seed,
@@ -313,8 +285,6 @@ def measure(seed: int, count: int, use_broker: bool, slice_s: float,
             wall = time.time() - w0
         finally:
             stop.set()
-            if poll_s is not None:
-                watch.stopping.set()
             while (item := out.get(timeout=60)) is not None:
                 results.append(item)
             asking.join(30)
@@ -326,7 +296,7 @@ def measure(seed: int, count: int, use_broker: bool, slice_s: float,
 def analyse(m: dict[str, Any]) -> dict[str, Any]:
     watch: Watch = m["watch"]
     samples: list[dict[str, Any]] = []
-    changes = watch.written if watch.poll_s is not None else watch.requested
+    changes = watch.written  # the moment of World.set, whichever thread made it
     for r in m["results"]:
         if not r["ok"]:
             samples.append({**r, "world": None})
@@ -409,18 +379,16 @@ def main() -> int:
                         help="RunConfig.slice_s: simulated seconds of a motion per tick")
     parser.add_argument("--gaps", type=float, nargs=2, default=(0.3, 1.7),
                         metavar=("MIN", "MAX"), help="wall seconds between two requests")
-    parser.add_argument("--fresh-select", action="store_true",
-                        help="try the proposed fix: the requests read again just before "
-                             "Algorithm 1 (the benchmark wraps Depalletizer._select)")
-    parser.add_argument("--poll-thread", type=float, metavar="S", dest="poll_s",
-                        help="try the other proposed fix: a thread of the run polls the "
-                             "requests every S wall seconds and writes the world (timed by "
-                             "the world's listener, not the tick's WORLD event)")
+    parser.add_argument("--watch", type=float, default=0.02, metavar="S", dest="watch_s",
+                        help="RunConfig.request_watch_s: the run's request thread looks "
+                             "every S wall seconds (default 0.02)")
+    parser.add_argument("--no-watch", action="store_const", const=None, dest="watch_s",
+                        help="no request thread: requests wait for the next tick's sensor")
     parser.add_argument("--json", metavar="OUT.json")
     args = parser.parse_args()
     load_before = os.getloadavg()[0]
     m = measure(args.seed, args.requests, args.broker, args.slice_s, tuple(args.gaps),
-                args.fresh_select, args.poll_s)
+                args.watch_s)
     a = analyse(m)
     run = a["run"]
     run["load_average"] = [round(load_before, 2), round(os.getloadavg()[0], 2)]
@@ -428,8 +396,8 @@ def main() -> int:
     print(f"seed {args.seed}: {run['stored']} of {run['boxes']} cases stored, "
           f"{run['sim_time_s']:.0f} simulated s in {run['wall_s']:.0f} wall s; requests "
           f"through the {path}; slice {args.slice_s:g} s"
-          + ("; requests read again before Algorithm 1" if args.fresh_select else "")
-          + (f"; a thread polls every {args.poll_s * 1000:g} ms" if args.poll_s else "")
+          + (f"; the request thread looks every {args.watch_s * 1000:g} ms"
+             if args.watch_s else "; no request thread")
           + f"; load average {run['load_average'][0]:.2f} before, "
             f"{run['load_average'][1]:.2f} after ({os.cpu_count()} cores)")
     print("| latency (ms) | n | median | p95 | max |")

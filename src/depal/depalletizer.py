@@ -20,6 +20,7 @@ from depal.cell.label_reading import box_corners
 from depal.cell.perception import Perception, VisionSystem
 from depal.logistics.database import LogisticsDB, LogisticsError
 from depal.primitives import KR60Backend
+from depal.run_requests import RunRequests, ScheduledRequest
 from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
 from depal.selection.graph import REST, DependencyGraph, build_graph
@@ -36,17 +37,6 @@ log = logging.getLogger("depal.run")
 
 PALLET_ENTITY = "pallet"
 """The world entity of the pallet being emptied (``pallet.storing``, ``pallet.current``)."""
-
-
-@dataclass(frozen=True, slots=True)
-class ScheduledRequest:
-    """A request that arrives during the run, at simulated ``time`` (through the database)."""
-
-    time: float
-    box: str
-    """A case id or a barcode, as ``depal request`` takes."""
-    priority: float
-
 
 
 @dataclass(slots=True)
@@ -116,7 +106,7 @@ class Depalletizer:
         self.db = db
         self.w = w
         self.strategy = strategy
-        self.schedule = sorted(requests, key=lambda r: r.time)
+        self.requests = RunRequests(db, requests, warn=warn)
         self.exclude = set(exclude)
         """Cases never to perceive (stored before a resumed run)."""
         self.warn = warn
@@ -130,7 +120,6 @@ class Depalletizer:
         self.place_retry: set[str] = set()
         """Cases found with no place in an empty location from where the arm stands: IK
         seeded from home may find one, so the arm goes home before they are given up."""
-        self.requested: dict[str, float] = {}
         self.selections: list[SelectionResult] = []
         self.last: SelectionResult | None = None
         self.exchange_time = exchange_time
@@ -354,7 +343,7 @@ class Depalletizer:
         # the requests as they are now, not as the last tick's sensor saw them: one made
         # while the arm looked or moved (a tick can take 0.2–1 s of wall time) counts here
         with contextlib.suppress(LogisticsError):  # else as the sensor saw them
-            self._requests(world, self.cell.time)
+            self.requests.sense(world, self.cell.time)
         boxes = self.on_pallet(world)
         # the paper's l(b): only requests for recognised cases can steer the selection
         requests = {b.id: float(world.get(b.id, "requested")) for b in boxes
@@ -512,7 +501,7 @@ class Depalletizer:
     def sense(self, ex: Executive) -> float | None:
         now = ex.clock.now()
         world = ex.world
-        wake = self._requests(world, now)
+        wake = self.requests.sense(world, now)
         self.exchange_due(now)
         due = self.next_exchange()
         if due is not None:
@@ -536,23 +525,6 @@ class Depalletizer:
             return now
         self._idle = 0
         return wake
-
-    def _requests(self, world: World, now: float) -> float | None:
-        while self.schedule and self.schedule[0].time <= now + 1e-9:
-            r = self.schedule.pop(0)
-            try:
-                self.db.request(r.box, r.priority, made=r.time, source="cli")
-            except LogisticsError as exc:
-                self.warn(f"request at {r.time:g} s: {exc}")
-        open_now = self.db.open_requests()
-        if any(box not in self.requested for box in open_now):
-            self.db.stamp_requests(now)
-        for box, p in open_now.items():
-            world.set(box, "requested", p)
-        for box in self.requested.keys() - open_now.keys():
-            world.unset(box, "requested")
-        self.requested = open_now
-        return self.schedule[0].time if self.schedule else None
 
     def _after_drop(self, world: World) -> None:
         box, self.backend.dropped = self.backend.dropped, None

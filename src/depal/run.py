@@ -13,8 +13,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -29,11 +29,18 @@ from depal.cell.placing import FRONT_INSET
 from depal.cell.planning import planning_scene
 from depal.cell.robot import CellRobot
 from depal.cell.world import Cell
-from depal.depalletizer import PALLET_ENTITY, Depalletizer, Exchange, ScheduledRequest
+from depal.depalletizer import PALLET_ENTITY, Depalletizer, Exchange
 from depal.errors import DataError, DepalError
 from depal.logistics.database import DatabaseInUse, LeaseLost, LogisticsDB, LogisticsError
 from depal.primitives import BoxRecord, KR60Backend
-from depal.selection.generator import PalletSpec, generate_pallet
+from depal.run_config import (
+    DEFAULT_BOXES,
+    DEFAULT_SEED,
+    RUN_PALLET,
+    RunConfig,
+    builtin_pallet,
+)
+from depal.run_requests import RequestWatch, ScheduledRequest
 from depal.selection.pallet import Pallet
 from htnexec import Event, Executive, Repository, SimClock
 
@@ -56,98 +63,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-DEFAULT_SEED = 0
-DEFAULT_BOXES = 8
-RUN_PALLET = PalletSpec(width_y=1.2, depth_x=0.6, height_z=0.6, front_x=1.0,
-                        footprint=(0.25, 0.5))
-"""The built-in pallets' load: 1.2 × 0.6 × 0.6 m from x = 1.0 m, cases 0.25–0.5 m across.
-
-Within the KR60's reach everywhere, and every case fits a top compartment (0.76 × 0.74 m
-inside a trolley) some way round. More cases than it holds come from taller, then
-deeper and wider loads (up to case study 1's 1.6 × 0.8 × 1.0 m)."""
-
-
 class RunError(DepalError):
     """A run that cannot start as asked (nothing to resume, contradicting options)."""
-
-
-def builtin_pallet(seed: int = DEFAULT_SEED, boxes: int = DEFAULT_BOXES) -> Pallet:
-    """A seeded mixed pallet of ``boxes`` cases (the same seed, the same pallet).
-
-    :func:`~depal.selection.generator.generate_pallet` fills a load volume layer by layer;
-    the first ``boxes`` cases it makes are the lowest ones, so keeping them keeps every case
-    supported. Barcodes are the generator's (800 + 10 digits), which depal's catalogue
-    maps to the top compartments.
-    """
-    if boxes < 1:
-        raise DataError(f"boxes: {boxes} must be at least 1")
-    volumes = (RUN_PALLET, replace(RUN_PALLET, height_z=1.0),
-               replace(RUN_PALLET, width_y=1.6, depth_x=0.8, height_z=1.0))
-    most = 0
-    for spec in volumes:
-        pallet = generate_pallet(seed, spec)
-        if len(pallet.boxes) >= boxes:
-            return Pallet(boxes=pallet.boxes[:boxes])
-        most = max(most, len(pallet.boxes))
-    raise DataError(f"boxes: seed {seed} makes at most {most} cases, not {boxes}")
-
-
-@dataclass(slots=True)
-class RunConfig:
-    """What to run. The defaults are ``depal run`` with no arguments."""
-
-    pallet: Pallet | None = None
-    """The pallet; None: :func:`builtin_pallet` of ``seed`` and ``boxes``."""
-    pallet_source: str | None = None
-    """How to name the pallet in the database and the output (a file name)."""
-    seed: int = DEFAULT_SEED
-    boxes: int = DEFAULT_BOXES
-    speed: float | None = None
-    """Fraction of the KR60's joint speeds (the paper's cell ran at 0.04); None: 1.0, or
-    what the resumed run used."""
-    w: float = 0.5
-    """Weight of the request priority l in Eq. 3."""
-    strategy: str | None = None
-    """How Algorithm 1 orders the cases (:class:`~depal.selection.strategies.Strategy`);
-    None: ``h_plus_l``, or what the resumed run used."""
-    fault_drop: float | None = None
-    """Chance per transfer that the case drops in transit; None: 0, or the resumed run's."""
-    db: str | Path | None = None
-    """The logistics database file; None: an in-memory one."""
-    resume: bool = False
-    """Continue the pallet recorded in ``db`` (its manifest less the cases stored)."""
-    gui: bool = False
-    """PyBullet's window (needs a display), paced to real time."""
-    read_chance: float = 1.0
-    """Chance vision decodes a label it sees well enough (1: always; less models labels
-    a scanner misreads)."""
-    unreadable: frozenset[str] = frozenset()
-    """Cases whose label vision never reads: they go to the barcode reader."""
-    requests: Sequence[ScheduledRequest] = ()
-    max_stores: int | None = None
-    """Stop after this many cases are stored (a kill between two cases)."""
-    max_sim_s: float | None = None
-    """Stop at this simulated time (a kill in the middle of a motion)."""
-    live: bool = False
-    """The executive's live tree view while it runs (plain lines off a terminal)."""
-    tasks: Path | None = None
-    layout: CellLayout | None = None
-    slice_s: float = 0.5
-    """The longest step of a motion between two executive ticks (simulated seconds)."""
-    exchange_time: float = 60.0
-    """Simulated seconds from a location found full to its trolley exchanged (or the fixed
-    shelf emptied by staff)."""
-    broker: str | None = None
-    """``HOST:PORT`` of the site's MQTT broker (docs/site.md); None: no broker."""
-    cell: str | None = None
-    """The cell's id on the broker (its topics ``depal/<cell>/…``); needed with ``broker``."""
-    broker_wait: float = 5.0
-    """Wall seconds to wait for the broker before the run starts (it starts anyway)."""
-    broker_flush: float = 10.0
-    """Wall seconds to wait at the end for the broker to take the events still queued."""
-    catalogue: Path | None = None
-    """A product catalogue file loaded instead of the default one (a site's own, or an
-    experiment's routing of every case to one trolley); used when the database has none."""
 
 
 @dataclass(slots=True)
@@ -234,6 +151,9 @@ class DepalletizingRun:
         self.db = self._open_db()
         self.site: SiteReporter | None = None
         """The site's broker link (``config.broker``), or None."""
+        self.watch: RequestWatch | None = None
+        """The request thread while :meth:`run` runs (``config.request_watch_s``)."""
+        self._watch_reader: LogisticsDB | None = None
         self._ended = False
         try:
             self._setup(cfg, on_event)
@@ -514,6 +434,7 @@ class DepalletizingRun:
             self.site.started(pallet=cfg.pallet_source or "given", boxes=len(self.pallet.boxes))
         wall0 = time.perf_counter()
         stopped: list[str] = []
+        self._watch_requests()
 
         def until() -> bool:
             if self.db.lease_lost or self.db.write_failed:  # write no more
@@ -539,8 +460,11 @@ class DepalletizingRun:
             else:
                 result = ex.run(until=until)
         except KeyboardInterrupt:
+            self._stop_watch()
             self.db.set_run(status="interrupted", sim_time=round(self.clock.now(), 6))
             raise
+        finally:
+            self._stop_watch()
         if self.db.lease_lost:
             raise RunError(f"{cfg.db}: stopped: this run no longer holds the database "
                            f"({self.db.lease_lost}); what it stored is recorded")
@@ -555,6 +479,45 @@ class DepalletizingRun:
             self.site.ended(summary.to_json(), summary.stopped)
             self._ended = True
         return summary
+
+    def _watch_requests(self) -> None:
+        """Start the request thread when another process can make requests: with a
+        database file it reads through a connection of its own, and only when another
+        connection committed since its last look (``PRAGMA data_version``)."""
+        cfg = self.config
+        if cfg.request_watch_s is None or (cfg.db is None and self.site is None) \
+                or self.watch is not None:
+            return
+        world, clock, site, loop = self.executive.world, self.clock, self.site, self.loop
+        steps: list[Callable[[], object]] = []
+        if site is not None:
+            steps.append(lambda: site.take(clock.now()))
+        if cfg.db is None:
+            steps.append(lambda: loop.requests.push(world))
+        else:
+            reader = self._watch_reader = LogisticsDB(cfg.db, mode="read")
+            last = [-1]
+
+            def look() -> None:
+                version = reader.data_version()
+                if version != last[0]:
+                    loop.requests.push(world, reader)
+                    last[0] = version
+
+            steps.append(look)
+        self.watch = RequestWatch(steps, period=cfg.request_watch_s).start()
+        if site is not None:
+            site.link.on_request = self.watch.poke
+
+    def _stop_watch(self) -> None:
+        if self.site is not None:
+            self.site.link.on_request = None
+        if self.watch is not None:
+            self.watch.stop()
+            self.watch = None
+        if self._watch_reader is not None:
+            self._watch_reader.close()
+            self._watch_reader = None
 
     def _summary(self, stopped: str | None) -> RunSummary:
         backend, loop = self.backend, self.loop
@@ -614,6 +577,7 @@ class DepalletizingRun:
         """Close the executive and the cell, then the database (releasing its lease) even
         when one of them fails."""
         try:
+            self._stop_watch()
             self.executive.close()
             self.cell.close()
             if self.site is not None:

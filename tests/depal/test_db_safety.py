@@ -355,3 +355,29 @@ def test_a_run_refuses_a_damaged_catalogue_line(tmp_path: Path, capsys) -> None:
     assert err == (f"{path}: products row '8000': location 'nowhere' must be like "
                    f"'trolley2/2'\n{path}: cannot run safely with these rows damaged (fix or "
                    "delete them, or use a new database)\n")
+
+
+def test_a_second_connection_in_this_process_keeps_the_first_seeing_other_processes(
+        tmp_path: Path) -> None:
+    # Reading the file's header to inspect it, then closing it, would drop this process's
+    # POSIX locks: the writer below would then take itself for the file's last user,
+    # delete its -wal and -shm files, and this process's connections would read (and
+    # write) the deleted ones from then on.
+    path = tmp_path / "shared.sqlite"
+    with LogisticsDB(path) as db:
+        db.load_catalogue()
+        db.import_manifest(load_pallet(CASE2))
+    run_side = LogisticsDB(path, mode="write")
+    watcher = LogisticsDB(path, mode="read")  # as a run's request thread opens its own
+    try:
+        for box in ("b1", "b2", "b3"):
+            done = subprocess.run([*DEPAL, "request", box, "--priority", "0.5", "--db",
+                                   str(path)], capture_output=True, text=True)
+            assert done.returncode == 0, done.stderr
+            assert box in watcher.open_requests() and box in run_side.open_requests()
+        run_side.request("b4", 0.25)  # this process's own write lands in the file
+    finally:
+        watcher.close()
+        run_side.close()
+    with LogisticsDB(path, mode="read") as db:
+        assert set(db.open_requests()) == {"b1", "b2", "b3", "b4"}

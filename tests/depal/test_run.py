@@ -89,7 +89,7 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
         assert db.run_info()["status"] == "done"
     # the cycles follow one another on the simulated clock
     times = [s["time"] for s in shown["stored"]]
-    assert times == sorted(times) and times[-1] <= data["sim_time_s"] + 1e-6
+    assert times == sorted(times) and times[-1] <= data["sim_time_s"] + 5e-4  # (rounded)
     json.dumps(data)  # JSON all the way down
 
 

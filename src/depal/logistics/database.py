@@ -37,7 +37,7 @@ from depal.logistics.errors import (
     sqlite_problem,
 )
 from depal.logistics.lease import Heartbeat, Lease, LeaseHolding
-from depal.logistics.opening import MODES, inspect, refusal
+from depal.logistics.opening import MODES, closed, inspect, opened, refusal
 from depal.logistics.reading import RowReading, product_row, run_row
 from depal.logistics.requests import NO_PALLET as _NO_PALLET
 from depal.logistics.requests import RequestBook
@@ -209,6 +209,7 @@ class LogisticsDB(LeaseHolding, RequestBook, RowReading):
             )
         except sqlite3.Error as exc:
             raise LogisticsError(self._problem(exc, "cannot open the database")) from None
+        self._live = None if self.in_memory else opened(self.path)
         try:
             self._conn.execute(f"PRAGMA busy_timeout = {int(timeout * 1000)}")
             if not self.in_memory and self.mode in ("create", "existing"):
@@ -233,11 +234,18 @@ class LogisticsDB(LeaseHolding, RequestBook, RowReading):
             self._requests_have = {
                 r[1] for r in self._conn.execute("PRAGMA table_info(requests)")}
         except sqlite3.Error as exc:
-            self._conn.close()
+            self._close_connection()
             raise LogisticsError(self._problem(exc, "cannot open the database")) from None
         except BaseException:
-            self._conn.close()
+            self._close_connection()
             raise
+
+    def _close_connection(self) -> None:
+        try:
+            self._conn.close()
+        finally:
+            closed(self._live)
+            self._live = None
 
     def _problem(self, exc: sqlite3.Error, opening: str = "", waited: float | None = None
                  ) -> str:
@@ -279,6 +287,12 @@ class LogisticsDB(LeaseHolding, RequestBook, RowReading):
             )
         return version
 
+    def data_version(self) -> int:
+        """SQLite's ``PRAGMA data_version``: it differs from the last call's when another
+        connection committed in between. One statement, no transaction: cheap to poll."""
+        with self._lock, self._translated():
+            return int(self._conn.execute("PRAGMA data_version").fetchone()[0])
+
     # -- lifecycle ---------------------------------------------------------------------------
 
     def close(self) -> None:
@@ -287,7 +301,7 @@ class LogisticsDB(LeaseHolding, RequestBook, RowReading):
             try:
                 self.release_lease()
             finally:
-                self._conn.close()
+                self._close_connection()
 
     def __enter__(self) -> LogisticsDB:
         return self

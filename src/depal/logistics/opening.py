@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import os
 import sqlite3
+import threading
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from depal.logistics.errors import damaged, folder_of, read_only
 
-__all__ = ["DEPAL_OBJECTS", "MODES", "FileState", "inspect", "refusal"]
+__all__ = ["DEPAL_OBJECTS", "MODES", "FileState", "closed", "inspect", "opened", "refusal"]
 
 MODES = ("create", "existing", "write", "read")
 """How a command opens its database:
@@ -37,6 +38,45 @@ DEPAL_OBJECTS = frozenset({
     "notices", "lease", "requests_ref",
 })
 """The tables and indexes a depal database has (SQLite's own ``sqlite_*`` aside)."""
+
+
+_LIVE: dict[tuple[int, int], int] = {}
+"""Database files (device, inode) a connection of this process has open → how many."""
+_LIVE_LOCK = threading.Lock()
+
+
+def _file_key(path: str | os.PathLike[str]) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_dev, st.st_ino
+
+
+def opened(path: str | os.PathLike[str]) -> tuple[int, int] | None:
+    """Note that a connection of this process has ``path`` open; the key for :func:`closed`.
+
+    Closing *any* descriptor of a file drops every POSIX lock the process holds on it
+    (SQLite's included), so :func:`inspect` must not read the header of a file this
+    process has open: another process would then think itself its last user, checkpoint
+    and delete the ``-wal`` and ``-shm`` files, and this process's connections would go
+    on with the deleted ones — blind to later commits, their own writes lost."""
+    key = _file_key(path)
+    if key is not None:
+        with _LIVE_LOCK:
+            _LIVE[key] = _LIVE.get(key, 0) + 1
+    return key
+
+
+def closed(key: tuple[int, int] | None) -> None:
+    if key is None:
+        return
+    with _LIVE_LOCK:
+        left = _LIVE.get(key, 0) - 1
+        if left > 0:
+            _LIVE[key] = left
+        else:
+            _LIVE.pop(key, None)
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,18 +114,21 @@ def _inspect(path: Path, known_version: int, timeout: float) -> FileState:
         if not path.is_file():
             return FileState("not_file", detail="a folder" if path.is_dir() else
                              "not a regular file")
-        with path.open("rb") as file:
-            head = file.read(100)
+        live = _file_key(path) in _LIVE
+        if not live:  # (open in this process: SQLite's, its header read then — see opened)
+            with path.open("rb") as file:
+                head = file.read(100)
     except OSError as exc:
         return FileState("unreadable", detail=exc.strerror or str(exc))
-    if not head:
-        return FileState("empty")
-    if not head.startswith(SQLITE_MAGIC) or len(head) < 100:
-        return FileState("not_sqlite", detail=_what_it_is(head))
-    wal = head[18] == 2 and head[19] == 2
-    side = Path(f"{path}-wal")
-    uri = path.resolve().as_uri() + "?mode=ro" + ("&immutable=1" if wal and not side.exists()
-                                                   else "")
+    uri = path.resolve().as_uri() + "?mode=ro"
+    if not live:
+        if not head:
+            return FileState("empty")
+        if not head.startswith(SQLITE_MAGIC) or len(head) < 100:
+            return FileState("not_sqlite", detail=_what_it_is(head))
+        wal = head[18] == 2 and head[19] == 2
+        if wal and not Path(f"{path}-wal").exists():
+            uri += "&immutable=1"
     try:
         conn = sqlite3.connect(uri, uri=True, timeout=timeout)
         try:

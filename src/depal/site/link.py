@@ -104,6 +104,9 @@ class BrokerLink:
         self._cond = threading.Condition()
         self._outbox: deque[_Outgoing] = deque()
         self._inbox: deque[RequestMessage] = deque()
+        self.on_request: Callable[[], object] | None = None
+        """Called (on paho's network thread) when a well-formed request has arrived: the
+        run's request thread takes it at once instead of at its next look."""
         self._connected = False
         self._ever_connected = threading.Event()
         self._acked: set[int] = set()
@@ -293,6 +296,8 @@ class BrokerLink:
             return
         with self._cond:
             self._inbox.append(request)
+        if (arrived := self.on_request) is not None:
+            arrived()
 
 
 def _published(info: Any) -> bool:

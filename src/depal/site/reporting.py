@@ -1,8 +1,9 @@
 """What a run tells its site, and how the site's requests enter the run.
 
 :class:`SiteReporter` stands between a :class:`~depal.run.DepalletizingRun` and its
-:class:`~depal.site.link.BrokerLink`. As a sensor of the executive it moves the requests
-the link received into the cell's database (source ``broker``), where the depalletizing
+:class:`~depal.site.link.BrokerLink`. As a sensor of the executive (and from the run's
+:class:`~depal.run_requests.RequestWatch` thread, within milliseconds) it moves the
+requests the link received into the cell's database (source ``broker``), where the depalletizing
 loop reads them like any other; the database refuses what it cannot make (a case not on
 the pallet, one already stored) and the reporter answers with ``request_rejected``. The run
 calls :meth:`started`, :meth:`stored` and :meth:`ended`; the database's notices and the
@@ -12,6 +13,7 @@ executive's world changes (a case given up) become ``location_full``, ``exchange
 
 from __future__ import annotations
 
+import threading
 from typing import TYPE_CHECKING, Any
 
 from depal.logistics.errors import LogisticsError
@@ -37,28 +39,34 @@ class SiteReporter:
         self.db = db
         self.accepted = 0
         self.rejected = 0
+        self._taking = threading.Lock()
         db.on_notice = self.notice
 
     # -- requests in (the executive's thread) --------------------------------------------------
 
     def sense(self, ex: Executive) -> float | None:
         """Make the requests the link received; no wake time of its own (polled each tick)."""
-        now = ex.clock.now()
-        for request in self.link.take_requests():
-            if request.id is not None and self.db.requested_as(request.id) is not None:
-                continue  # delivered again (QoS 1 is at least once): made already
-            try:
-                box = self.db.request(request.asked, request.priority, made=now,
-                                      source="broker", ref=request.id)
-            except LogisticsError as exc:
-                self.rejected += 1
-                self.link.reject(str(exc), request)
-                continue
-            self.accepted += 1
-            self.link.event("request_accepted", box=box, priority=request.priority,
-                            asked=request.asked, id=request.id,
-                            **({"from": request.from_} if request.from_ else {}))
+        self.take(ex.clock.now())
         return None
+
+    def take(self, now: float) -> None:
+        """Make the requests the link received, at simulated time ``now``; from any thread
+        (the run's sensor, or its :class:`~depal.run_requests.RequestWatch`)."""
+        with self._taking:  # a request delivered twice, taken by two threads: made once
+            for request in self.link.take_requests():
+                if request.id is not None and self.db.requested_as(request.id) is not None:
+                    continue  # delivered again (QoS 1 is at least once): made already
+                try:
+                    box = self.db.request(request.asked, request.priority, made=now,
+                                          source="broker", ref=request.id)
+                except LogisticsError as exc:
+                    self.rejected += 1
+                    self.link.reject(str(exc), request)
+                    continue
+                self.accepted += 1
+                self.link.event("request_accepted", box=box, priority=request.priority,
+                                asked=request.asked, id=request.id,
+                                **({"from": request.from_} if request.from_ else {}))
 
     # -- events out ----------------------------------------------------------------------------
 
