@@ -10,7 +10,9 @@ split by phase (approach, descend, grasp, lift, reader, transfer, insert, releas
 retreat, settle, plan, perceive, ...), and its floor: the same motions — each from the
 configuration it started at to the one it ended at — as straight joint-space moves at
 the joint limits, with no dwell (vacuum, reader, settling) and no computing. The floor
-is what no planner or tuning can beat on those start and goal poses.
+is what no planner or tuning can beat on those start and goal poses. The arm's work is
+the sum of the phases: the cycle less its waits for the logistics side (every case left
+going to a location being exchanged).
 
 Also the simulation's pace: simulated seconds per wall second.
 """
@@ -116,17 +118,21 @@ def main() -> None:
     cases = [c for r in rows for c in r["cases"]]  # type: ignore[attr-defined]
     by_vision = [c for c in cases if c["recognised_by"] == "vision"]
     by_reader = [c for c in cases if c["recognised_by"] == "reader"]
-    print("| cases | n | cycle mean / median / p95 (s) | floor mean (s) | cycle / floor |")
-    print("|---|---|---|---|---|")
+    # the arm's work: the phases (its motions, dwells and its waits for the computer);
+    # the cycle also holds its waits for the logistics side (a location being exchanged)
+    print("| cases | n | cycle mean / median / p95 (s) | the arm's work mean / median / p95 (s) "
+          "| floor mean (s) | work / floor |")
+    print("|---|---|---|---|---|---|")
     for name, group in (("all", cases), ("read by vision", by_vision),
                         ("read at the reader", by_reader)):
         if not group:
             continue
         cyc = [float(c["cycle_s"]) for c in group]
+        work = [sum(c["phases"].values()) for c in group]
         flo = [float(c["floor_s"]) for c in group]
-        ratio = statistics.mean(c / f for c, f in zip(cyc, flo, strict=True) if f > 0)
-        print(f"| {name} | {len(group)} | {_stats(cyc)} | {statistics.mean(flo):.2f} "
-              f"| {ratio:.2f} |")
+        ratio = statistics.mean(w / f for w, f in zip(work, flo, strict=True) if f > 0)
+        print(f"| {name} | {len(group)} | {_stats(cyc)} | {_stats(work)} "
+              f"| {statistics.mean(flo):.2f} | {ratio:.2f} |")
     phases: Counter[str] = Counter()
     for c in cases:
         phases.update(c["phases"])

@@ -348,8 +348,13 @@ class KR60Backend:
                     yield from self.after_drop(ctx, box)
                     return
                 if report.ok:
-                    # the station's height sensor: how far down the case reaches
-                    robot.knowledge.learn_bottom(cell.measure_bottom(box), robot.tcp_now())
+                    # the station's sensors: how far down the case reaches, and where
+                    # the side turned to the window stands
+                    tcp = robot.tcp_now()
+                    robot.knowledge.learn_bottom(cell.measure_bottom(box), tcp)
+                    reader = cell.layout.reader
+                    robot.knowledge.learn_face(face, cell.measure_face(box), tcp,
+                                               reader.center, reader.normal)
                     ctx.world.set(box, "at_reader", True)
                     return
                 rec.reader_turns += 1  # that face cannot be shown: the next one

@@ -271,3 +271,64 @@ def test_a_side_seen_whole_before_stays_when_only_the_view_of_it_is_lost() -> No
     fallen = box("b", (1.0, 0.58, 0.2), (1.38, 0.84, 0.53))
     knowledge.observe([fallen], hidden={"b": (False, False, True, False)})
     assert knowledge.pallet["b"].size == pytest.approx(fallen.size)
+
+
+def test_the_reader_station_measures_the_side_it_is_shown() -> None:
+    from depal.cell.frames import Pose
+    from depal.cell.knowledge import Knowledge
+    from depal.selection.cases import GraspMode
+
+    knowledge = Knowledge()
+    # vision saw 0.2 of a case 0.45 deep along x (its +x part hidden behind a neighbour)
+    seen = box("b", (1.0, -0.1, 0.3), (1.2, 0.1, 0.5))
+    knowledge.observe([seen])
+    tcp = Pose(np.eye(3), np.array([1.1, 0.0, 0.5]))
+    knowledge.hold(seen, tcp, GraspMode.VERTICAL)
+    # the case held at the station: its +x side (turn 2) toward a window at x = 2.0
+    # that looks along -x; the true +x side stands at x = 1.45, 0.55 m in front of it
+    knowledge.learn_face(2, 0.55, tcp, (2.0, 0.0), (-1.0, 0.0))
+    now = knowledge.held_at(tcp)
+    lo, hi = now.corners().min(axis=0), now.corners().max(axis=0)
+    assert hi[0] == pytest.approx(1.45) and lo[0] == pytest.approx(1.0)  # the -x side stays
+    assert knowledge.held.size == pytest.approx((0.45, 0.2, 0.2))
+    # within the sensor's noise: nothing changes
+    knowledge.learn_face(2, 0.553, tcp, (2.0, 0.0), (-1.0, 0.0))
+    assert knowledge.held.size == pytest.approx((0.45, 0.2, 0.2))
+
+
+def test_a_case_vision_read_the_label_of_takes_the_manifests_size_when_held() -> None:
+    from depal.cell.frames import Pose
+    from depal.cell.knowledge import Knowledge, products
+    from depal.selection.cases import GraspMode
+
+    knowledge = Knowledge()
+    truth = box("b", (1.0, -0.1, 0.3), (1.45, 0.25, 0.5)).model_copy(
+        update={"barcode": "8001234567897", "weight": 7.5})
+    knowledge.manifest = products([truth])
+    seen = box("b", (1.0, -0.1, 0.3), (1.4, 0.1, 0.5)).model_copy(
+        update={"barcode": "8001234567897"})
+    knowledge.observe([seen], hidden={"b": (False, True, False, True)})  # +x, +y hidden
+    tcp = Pose(np.eye(3), np.array([1.2, 0.0, 0.5]))
+    knowledge.hold(seen, tcp, GraspMode.VERTICAL)
+    assert knowledge.held.size == pytest.approx((0.45, 0.35, 0.2))
+    assert knowledge.held.box.weight == 7.5
+    lo = knowledge.held_at(tcp).corners().min(axis=0)
+    assert lo[:2] == pytest.approx((1.0, -0.1))  # it grows away from the sides seen whole
+
+
+def test_a_case_seen_in_part_is_carried_as_if_its_centre_were_as_far_off_as_it_may_be() -> None:
+    from depal.cell.frames import Pose
+    from depal.cell.knowledge import Knowledge
+    from depal.selection.cases import GraspMode
+
+    knowledge = Knowledge()
+    knowledge.manifest = {"8001234567897": box("m", (0, 0, 0), (0.6, 0.4, 0.3))}
+    seen = box("b", (1.0, -0.1, 0.3), (1.2, 0.1, 0.5))
+    knowledge.observe([seen], hidden={"b": (False, True, False, False)})  # +x hidden
+    tcp = Pose(np.eye(3), np.array([1.1, 0.0, 0.5]))
+    knowledge.hold(seen, tcp, GraspMode.VERTICAL)
+    # it may be 0.6 long: its centre up to 0.2 m past the pad along +x
+    assert knowledge.held_offset() == pytest.approx(0.2)
+    # the reader station measured its +x side: the centre is where the cell believes it
+    knowledge.learn_face(2, 0.55, tcp, (2.0, 0.0), (-1.0, 0.0))
+    assert knowledge.held_offset() == pytest.approx(0.125)

@@ -24,7 +24,8 @@ from depal.cell.timing import Trajectory, time_parameterise
 from depal.cell.world import Cell
 from depal.selection.cases import GraspMode
 
-__all__ = ["accelerations", "believed_carry", "slip_time", "true_slip", "within_hold"]
+__all__ = ["accelerations", "believed_carry", "believed_hold", "slip_time", "true_slip",
+           "within_hold"]
 
 
 def accelerations(traj: Trajectory, kr60: KR60, frame: str, dt: float = 0.02
@@ -78,15 +79,23 @@ def slip_time(traj: Trajectory, kr60: KR60, frame: str, spec: GripperSpec, mode:
 def believed_carry(path: np.ndarray, knowledge: Knowledge, cell: Cell, kr60: KR60,
                    speed: float, amax: np.ndarray) -> Trajectory:
     """A free motion along ``path`` (joint accelerations ``amax``), with the case the cell
-    believes it holds slowed to what the pad holds: the manifest's weight, else the
-    heaviest case the arm may lift. With nothing held, just the motion."""
+    believes it holds slowed to what the pad holds (:func:`believed_hold`)."""
+    return believed_hold(lambda v: time_parameterise([path], kr60.vmax, v, amax=amax),
+                         knowledge, cell, kr60, speed)
+
+
+def believed_hold(retime: Callable[[float], Trajectory], knowledge: Knowledge, cell: Cell,
+                  kr60: KR60, speed: float) -> Trajectory:
+    """The motion ``retime(speed)``, slowed to what the pad holds of the case the cell
+    believes it holds: the manifest's weight, else the heaviest case the arm may lift; its
+    centre where it may be (:meth:`~depal.cell.knowledge.Knowledge.held_offset`). With
+    nothing held, just the motion."""
     h = knowledge.held
     if h is None:
-        return time_parameterise([path], kr60.vmax, speed, amax=amax)
+        return retime(speed)
     mass = h.box.weight or cell.layout.robot.payload_kg - cell.tool_mass
-    offset = float(np.hypot(*h.tcp_to_box.translation[:2]))
-    return within_hold(lambda v: time_parameterise([path], kr60.vmax, v, amax=amax), speed,
-                       kr60, TCP_FRAMES[h.mode], cell.layout.gripper, h.mode, mass, offset)
+    return within_hold(retime, speed, kr60, TCP_FRAMES[h.mode], cell.layout.gripper, h.mode,
+                       mass, knowledge.held_offset())
 
 
 def true_slip(traj: Trajectory | None, cell: Cell, kr60: KR60

@@ -165,6 +165,10 @@ class Knowledge:
                                self.hidden.pop(box.id, (False, False, False, False)),
                                tuple(local(n) for n in self.bare.get(box.id, [])),
                                None if label is None else local(label))
+        if box.barcode is not None and box.barcode in self.manifest:
+            # vision read its label: the manifest knows its true size and weight, which
+            # a case seen in part (neighbours hiding its far sides) is larger than it looks
+            self.learn_barcode(box.barcode)
 
     def learn_weight(self, kg: float) -> None:
         """The wrist's force sensor weighed the held case (its barcode's weight, when
@@ -200,6 +204,34 @@ class Knowledge:
         size[vertical] = height
         self.learn_size(size)
 
+    def learn_face(self, turn: int, distance: float, tcp: Pose, window: Sequence[float],
+                   looks: Sequence[float]) -> None:
+        """The reader station measured the held case's side ``turn`` (0–3: its −x, −y, +x,
+        +y), turned square to the window at ``window`` (x, y) that looks along ``looks``,
+        ``distance`` in front of it: that side stands there, the opposite one where it
+        was. A case vision saw only in part (neighbours hid its far sides) gets its true
+        footprint this way, whether a label is read or not."""
+        h = self.held
+        if h is None or (h.box.barcode is not None and h.box.barcode in self.manifest):
+            return  # the manifest's size is better
+        axis, sign = ((0, -1.0), (1, -1.0), (0, 1.0), (1, 1.0))[turn % 4]
+        hidden = list(h.hidden)  # (−x, +x, −y, +y): that side is known now
+        hidden[2 * axis + (sign > 0)] = False
+        h.hidden = (hidden[0], hidden[1], hidden[2], hidden[3])
+        corners = self.held_at(tcp).corners()[:, :2]
+        believed = float(((corners - np.asarray(window)) @ np.asarray(looks)).min())
+        size = list(h.size)
+        new = max(size[axis] + believed - distance, 0.05)
+        grow = new - size[axis]
+        if abs(grow) < 0.005:  # within the sensor's noise
+            return
+        size[axis] = new
+        rot = h.tcp_to_box.rotation
+        shift = np.zeros(3)
+        shift[axis] = sign * grow / 2
+        h.tcp_to_box = Pose(rot, h.tcp_to_box.translation + rot @ shift)
+        h.size = (float(size[0]), float(size[1]), float(size[2]))
+
     def learn_size(self, size: Sequence[float]) -> None:
         """The held case's true size (from the manifest, its barcode read).
 
@@ -227,6 +259,29 @@ class Knowledge:
                 shift[axis] = lay[axis]
         h.tcp_to_box = Pose(rot, h.tcp_to_box.translation + rot @ shift)
         h.size = (float(new[0]), float(new[1]), float(new[2]))
+        h.hidden = (False, False, False, False)  # its size is known
+
+    def held_offset(self) -> float:
+        """How far (m, in the pad's plane) the held case's centre of mass may be from the
+        pad centre. Where the cell believes it — but a case with footprint sides the
+        cameras did not see whole, its size not known yet, may reach past them as far as
+        the manifest's longest case (0.6 m without a manifest): its centre may then lie
+        that much further off, and the pad must hold that moment."""
+        h = self.held
+        if h is None:
+            return 0.0
+        centre = h.tcp_to_box.translation
+        if not any(h.hidden):
+            return float(np.hypot(*centre[:2]))
+        longest = max((max(b.size[:2]) for b in self.manifest.values()), default=0.6)
+        rot = h.tcp_to_box.rotation
+        moves = []
+        for axis in (0, 1):
+            grow = max(0.0, longest - h.size[axis]) / 2
+            moves.append([0.0] + [sign * grow for k, sign in ((0, -1.0), (1, 1.0))
+                                  if h.hidden[2 * axis + k]])
+        return max(float(np.hypot(*(centre + rot @ np.array([dx, dy, 0.0]))[:2]))
+                   for dx in moves[0] for dy in moves[1])
 
     def held_at(self, tcp: Pose) -> Believed:
         """The held case as the cell believes it, the TCP at ``tcp``."""

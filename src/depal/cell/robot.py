@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from depal.cell import suction
-from depal.cell.carrying import believed_carry, true_slip
+from depal.cell.carrying import believed_carry, believed_hold, true_slip
 from depal.cell.compute import ComputeClock
 from depal.cell.escape import escape_path
 from depal.cell.frames import Pose
@@ -184,10 +184,15 @@ class CellRobot:
         return accelerations(self.kr60, mass, liftable)
 
     def _fine(self, line: np.ndarray, frame: str, touch: Touch) -> Trajectory:
-        """A straight move: full speed, but ``fine_speed`` m/s near where it touches."""
+        """A straight move: full speed, but ``fine_speed`` m/s near where it touches; with a
+        case held, no faster than the pad holds it (a lift beyond its first centimetres
+        accelerates as hard as the joints allow)."""
         caps = contact_caps(self.kr60, line, frame, touch, self.fine_speed * self.speed)
-        return time_parameterise([line], self.kr60.vmax, self.speed, amax=self._amax(),
-                                 caps=[caps], sharp=False)
+        amax = self._amax()
+        return believed_hold(
+            lambda v: time_parameterise([line], self.kr60.vmax, v, amax=amax, caps=[caps],
+                                        sharp=False),
+            self.knowledge, self.cell, self.kr60, self.speed)
 
     # -- where time passes: every slice is yielded ---------------------------------------------
 
@@ -547,6 +552,8 @@ class CellRobot:
             return report.fail("lift blocked")
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:  # what follows (the reader or the transfer) is planned meanwhile
+            # slow all the way: the case slides along neighbours it may touch (a fast
+            # lift beyond its first 5 cm doubled the collapses over 20 full pallets)
             yield from self._drive(report, self._fine(line, frame, "all"), physics=True,
                                    phase="lift", guard=True, decided=True)
             if not report.ok:  # it pulls on something: the caller lets it go, backs off
@@ -674,7 +681,10 @@ class CellRobot:
             if not report.ok:
                 report.ok, report.reason = True, None
                 continue
-            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "all"),
+            # the way in was checked free at the planner's resolution and the case
+            # follows the pad: only its last centimetres, where it comes to what it will
+            # stand on or against, are slow
+            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "end"),
                                    physics=True, phase="insert", guard=True)
             if not report.ok:
                 # it pushes on what is in the compartment: it is let go where it stopped,

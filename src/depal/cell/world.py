@@ -566,6 +566,14 @@ class Cell:
         (a laser under the window's side looking up; ±2 mm noise)."""
         return float(self.corners(box_id)[:, 2].min() + self.rng.normal(0.0, 0.002))
 
+    def measure_face(self, box_id: str) -> float:
+        """The reader station's distance sensor: how far (m) in front of the window's plane
+        the held case's nearest point is, along the way the window looks (±2 mm noise)."""
+        r = self.layout.reader
+        window = np.array([r.center[0], r.center[1]])
+        ahead = (self.corners(box_id)[:, :2] - window) @ np.asarray(r.normal, dtype=float)
+        return float(ahead.min() + self.rng.normal(0.0, 0.002))
+
     def weigh_held(self) -> float | None:
         """The wrist's force sensor: the mass (kg) hanging on the pad, the case lifted and
         at rest (±1 % noise); None when the pad holds nothing."""
