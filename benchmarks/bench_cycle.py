@@ -77,10 +77,13 @@ def one(job: tuple[str, str, int | str, float]) -> dict[str, object]:
 
         backend.skill = counted  # type: ignore[method-assign]
         summary = run.run()
-    wall = time.perf_counter() - t0
-    cases = [{"id": r.id, "cycle_s": r.cycle_s, "floor_s": floors[r.id],
-              "recognised_by": r.recognised_by, "phases": dict(r.phases)}
-             for r in summary.per_box if r.cycle_s is not None]
+        wall = time.perf_counter() - t0
+        specs = run.cell.specs  # the simulator's truth, here only: was it recognised right?
+        cases = [{"id": r.id, "cycle_s": r.cycle_s, "floor_s": floors[r.id],
+                  "recognised_by": "size" if r.by_size else r.recognised_by,
+                  "right": r.id not in specs or r.barcode == specs[r.id].barcode,
+                  "phases": dict(r.phases)}
+                 for r in summary.per_box if r.cycle_s is not None]
     return {"pallet": name, "boxes": summary.boxes, "stored": summary.stored,
             "sim_time_s": summary.sim_time_s, "wall_time_s": wall, "cases": cases}
 
@@ -117,13 +120,15 @@ def main() -> None:
                   f"{row['wall_time_s']:.0f} s", file=sys.stderr, flush=True)
     cases = [c for r in rows for c in r["cases"]]  # type: ignore[attr-defined]
     by_vision = [c for c in cases if c["recognised_by"] == "vision"]
+    by_size = [c for c in cases if c["recognised_by"] == "size"]
     by_reader = [c for c in cases if c["recognised_by"] == "reader"]
     # the arm's work: the phases (its motions, dwells and its waits for the computer);
     # the cycle also holds its waits for the logistics side (a location being exchanged)
     print("| cases | n | cycle mean / median / p95 (s) | the arm's work mean / median / p95 (s) "
           "| floor mean (s) | work / floor |")
     print("|---|---|---|---|---|---|")
-    for name, group in (("all", cases), ("read by vision", by_vision),
+    for name, group in (("all", cases), ("label read by vision", by_vision),
+                        ("recognised by size and weight", by_size),
                         ("read at the reader", by_reader)):
         if not group:
             continue
@@ -148,7 +153,7 @@ def main() -> None:
     print(f"\n{stored} of {boxes} cases stored on {len(rows)} pallets at speed {args.speed}; "
           f"simulated {sim:.0f} s in {wall:.0f} s of wall time ({sim / wall:.1f} simulated "
           f"s per wall s, one process); {time.perf_counter() - t0:.0f} s on {args.jobs} "
-          "processes")
+          f"processes; {sum(not c['right'] for c in cases)} recognised as another product")
     if args.json:
         Path(args.json).write_text(json.dumps({"rows": rows}, indent=2))
 

@@ -56,6 +56,14 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         summary = run.run()
         notices = run.db.notices()
         misplaced = dict(run.backend.misplaced)
+        # the simulator's truth, here only: a case stored under another product's barcode
+        # stands in that product's location, not its own
+        specs = run.cell.specs
+        for r in summary.per_box:
+            if (r.stored_at is not None and r.id in specs and r.id not in misplaced
+                    and r.barcode != specs[r.id].barcode):
+                misplaced[r.id] = f"as {r.barcode} (it is {specs[r.id].barcode}), in {r.target}"
+        by_size = sum(r.by_size for r in summary.per_box if r.stored_at is not None)
     wall = time.perf_counter() - t0
     return {
         "pallet": name,
@@ -63,11 +71,15 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         # stored: let go inside their compartment and come to rest there (the simulator
         # checks the second part: the cell sees nothing inside a trolley)
         "stored": summary.stored - len(misplaced),
-        "failed": [{"id": b, "reason": f"let go in its compartment, came to rest {where}"}
+        "failed": [{"id": b, "reason": f"recognised {where}" if where.startswith("as ")
+                    else f"let go in its compartment, came to rest {where}"}
                    for b, where in sorted(misplaced.items())]
         + [{"id": b, "reason": r} for b, r in summary.failed],
         "collapses": summary.collapses,
         "exchanges": len(summary.exchanges),
+        "by_size": by_size,
+        "by_reader": sum(r.recognised_by == "reader" for r in summary.per_box
+                         if r.stored_at is not None),
         "stopped": summary.stopped,
         "operator_notices": sum(n["kind"] == "operator" for n in notices),
         "mean_cycle_s": summary.mean_cycle_s,
@@ -113,7 +125,9 @@ def main() -> None:
     cycles = [float(r["mean_cycle_s"]) for r in rows if r["mean_cycle_s"] is not None]
     print(f"\n{stored} of {boxes} cases stored ({100 * stored / boxes:.1f} %) on {len(rows)} "
           f"pallets; {sum(int(r['collapses']) for r in rows)} collapses, "
-          f"{sum(int(r['exchanges']) for r in rows)} exchanges; mean cycle "
+          f"{sum(int(r['exchanges']) for r in rows)} exchanges; "
+          f"{sum(int(r['by_size']) for r in rows)} recognised by size and weight, "
+          f"{sum(int(r['by_reader']) for r in rows)} at the reader; mean cycle "
           f"{statistics.mean(cycles):.1f} s; {total_wall:.0f} s of wall time on "
           f"{args.jobs} processes")
     if args.json:

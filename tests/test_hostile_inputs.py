@@ -17,6 +17,7 @@ import os
 import resource
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -128,11 +129,15 @@ def _digest(folder: Path) -> dict[str, str]:
 def test_every_reader_refuses_every_hostile_file_cleanly(workspace, command):
     files, cwd = workspace
     before = _digest(cwd)
+    runs = [(name, path) for name, path in files.items()
+            if not (command == "htnexec replay" and name == "array")]
+    # (a log of one line "[1, 2, 3]" is refused too, checked below); two at a time: each
+    # command is a fresh interpreter, and the machine has two cores
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        procs = list(pool.map(
+            lambda run: _run([str(a) for a in COMMANDS[command](str(run[1]))], cwd), runs))
     problems = []
-    for name, path in files.items():
-        if command == "htnexec replay" and name == "array":
-            continue  # a log of one line "[1, 2, 3]": refused too, checked below
-        proc = _run([str(a) for a in COMMANDS[command](str(path))], cwd)
+    for (name, path), proc in zip(runs, procs, strict=True):
         err = proc.stderr
         why = []
         if proc.returncode not in (1, 2):

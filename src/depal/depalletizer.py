@@ -159,9 +159,11 @@ class Depalletizer:
         (``tilt_of``: cases whose tilt the frame is to measure)."""
         self._world = world
         for box, rec in self.backend.records.items():
-            if rec.barcode and rec.recognised_by == "reader" and rec.barcode in self.vision.sizes:
-                # the tracker keeps a case's identity: one the reader read and the arm put
-                # back is that case, wherever its label faces now (and its size is known)
+            if (rec.barcode and (rec.recognised_by == "reader" or rec.by_size)
+                    and rec.barcode in self.vision.sizes):
+                # the tracker keeps a case's identity: one the reader read (or its size and
+                # weight told) and the arm put back is that case, wherever its label faces
+                # now (and its size is known)
                 self.vision.read.setdefault(box, rec.barcode)
         held = [self.cell.held.box] if self.cell.held is not None else []
         skip = self.exclude | set(self.backend.stored) | set(held)

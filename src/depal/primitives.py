@@ -50,7 +50,10 @@ class BoxRecord:
     grasp: str | None = None
     """The grasp mode of the take that stored it (``vertical`` or ``horizontal``)."""
     recognised_by: str | None = None
-    """``vision`` (the camera read the label) or ``reader`` (the barcode reader did)."""
+    """``vision`` (the camera read the label, or measured a size and the wrist a weight that
+    only one product of the manifest has) or ``reader`` (the barcode reader read it)."""
+    by_size: bool = False
+    """Recognised by its size and weight, not by a label (counted apart by benchmarks)."""
     take_started: float | None = None
     """Simulated time at which the first ``kr60_approach`` of the case started."""
     stored_at: float | None = None
@@ -159,6 +162,8 @@ class KR60Backend:
         self.dropped: str | None = None
         """The case that fell in transit and has not been perceived since."""
         self._unknown: set[str] = set()
+        self.recognise_by_size = True
+        """Whether a case no label recognised may be recognised by its size and weight."""
         self.motion_phases: Counter[str] = Counter()
         """Simulated seconds of motions that belong to no case (going home, putting back)."""
 
@@ -189,6 +194,23 @@ class KR60Backend:
         self.record(box).target = fallback
         ctx.world.set(box, "target", fallback)
         ctx.world.set(box, "unread", fallback)  # kept if it waits: no second reader trip
+        ctx.world.set(box, "known", True)
+
+    def identify_by_size(self, ctx: Context, box: str) -> None:
+        """A lifted case whose label no camera read: when what the camera measured of it
+        and what the wrist weighed fit one product of the manifest still on the pallet,
+        that is its product, and the reader is not needed."""
+        if not self.recognise_by_size or ctx.world.get(box, "known"):
+            return
+        stored = Counter(r.barcode for b in self.stored if (r := self.records.get(b)))
+        knowledge = self.robot.knowledge
+        code = knowledge.identify({k: n - stored[k] for k, n in knowledge.counts.items()})
+        if code is None:
+            return
+        rec = self.record(box)
+        rec.barcode, rec.recognised_by, rec.by_size = code, "vision", True
+        knowledge.learn_barcode(code)
+        ctx.world.set(box, "barcode", code)
         ctx.world.set(box, "known", True)
 
     def let_go_in(self, box: str, location: str) -> bool:
@@ -329,6 +351,7 @@ class KR60Backend:
             self.stale = True
             self.check_collapses(box)
             ctx.world.set(box, "taken", True)
+            self.identify_by_size(ctx, box)
             held = robot.knowledge.held
             heavy = self.over_payload(held.box.weight if held is not None else None)
             if heavy:  # weighed by the wrist's sensor once lifted: it goes back

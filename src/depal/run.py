@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -312,6 +313,7 @@ class DepalletizingRun:
         vision = VisionSystem.for_cell(cell, seed=cfg.seed, read_chance=cfg.read_chance,
                                        unreadable=cfg.unreadable, manifest=manifest.boxes)
         robot.knowledge.manifest = products(manifest.boxes)
+        robot.knowledge.counts = Counter(b.barcode for b in manifest.boxes if b.barcode)
         check = KR60GraspCheck(robot.kr60, planning_scene(cell.layout, robot=robot.kr60),
                                seed=cfg.seed)
         robot.compute.watch(check.scene)  # Algorithm 1's grasp checks: the arm waits for them
@@ -319,6 +321,7 @@ class DepalletizingRun:
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,
                                    on_stored=self._stored, warn=self._warn)
         self.backend.stored_before = set(self.stored_before)
+        self.backend.recognise_by_size = cfg.recognise_by_size
         self.loop = Depalletizer(self.backend, vision, check, db, w=cfg.w, strategy=self.strategy,
                                  requests=cfg.requests, exclude=self.stored_before,
                                  warn=self._warn, exchange_time=cfg.exchange_time)

@@ -78,6 +78,10 @@ class RunConfig:
     a scanner misreads)."""
     unreadable: frozenset[str] = frozenset()
     """Cases whose label vision never reads: they go to the barcode reader."""
+    recognise_by_size: bool = True
+    """Whether a lifted case whose label no camera read is recognised by its measured size
+    and weight when only one product of the manifest still on the pallet has them (the
+    reader is then not needed); False: only labels recognise a case."""
     requests: Sequence[ScheduledRequest] = ()
     max_stores: int | None = None
     """Stop after this many cases are stored (a kill between two cases)."""

@@ -51,7 +51,9 @@ def test_a_full_location_is_reported_and_its_trolley_exchanged_before_more_is_ta
     # check is made without the arm's actual hold: in a nearly full compartment a case
     # may still find no way in once lifted, and is then put back and taken again)
     # (a case read only at the reader learns its location there: it may be put back once)
-    assert sum(r.attempts > 1 for r in summary.per_box if r.recognised_by == "vision") <= 1
+    # (as may one recognised by its size and weight, which it is weighed for: once lifted)
+    assert sum(r.attempts > 1 for r in summary.per_box
+               if r.recognised_by == "vision" and not r.by_size) <= 1
     assert all(r.attempts <= 2 for r in summary.per_box)
     assert summary.exchanges[0].location == "trolley1/2" and notices[0]["box"] not in {
         r.id for r in summary.per_box if r.stored_at < first.full_s}
@@ -65,7 +67,7 @@ def test_an_unread_case_that_finds_its_location_full_goes_back_and_waits_its_tur
     pallet = _one_product(7)
     everyone = frozenset(b.id for b in pallet.boxes)
     summary, notices, job = _run(RunConfig(pallet=pallet, unreadable=everyone,
-                                           exchange_time=15.0))
+                                           exchange_time=15.0, recognise_by_size=False))
     assert summary.ok, summary.failed
     assert all(r.recognised_by == "reader" for r in summary.per_box)
     assert any(n["kind"] == "location_full" for n in notices)

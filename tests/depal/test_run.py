@@ -81,8 +81,8 @@ def test_a_small_pallet_is_stored_case_by_case_into_its_compartments(tmp_path):
             # computer among them (the rest: the logistics system's answer)
             phases = row["phases"]
             assert {"approach", "descend", "grasp", "lift", "transfer", "insert",
-                    "release", "retreat", "plan"} <= set(phases), phases
-            assert phases["plan"] == row["plan_s"] and row["perceive_s"] >= 0
+                    "release", "retreat"} <= set(phases), phases
+            assert phases.get("plan", 0.0) == row["plan_s"] and row["perceive_s"] >= 0
             assert 0.9 * row["cycle_s"] < sum(phases.values()) <= row["cycle_s"] + 0.01
         assert [s["id"] for s in shown["stored"]] == [r["id"] for r in data["per_box"]]
         assert shown["pending"] == []
@@ -102,7 +102,7 @@ def _labelled(faces: dict[str, str], boxes: int = 2) -> Pallet:
 def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
     events: list = []
     pallet = _labelled({"b1": "-x", "b2": "-x"})  # both toward the robot and the camera
-    summary, inside, _ = run_job(RunConfig(pallet=pallet, seed=0,
+    summary, inside, _ = run_job(RunConfig(pallet=pallet, seed=0, recognise_by_size=False,
                                            unreadable=frozenset({"b1"})), events)
     by_id = {r.id: r for r in summary.per_box}
     assert summary.ok and all(inside.values())
@@ -116,12 +116,42 @@ def test_a_label_vision_cannot_read_sends_the_case_to_the_reader():
     assert order.index(("read_barcode", "b1)")) < order.index(("ask_target", "b1)"))
 
 
+def test_a_case_no_label_recognised_is_recognised_by_its_size_and_weight():
+    # b1's label cannot be read, but no other product on the pallet has its size and
+    # weight: weighed once lifted, it is known without the reader, and goes where its
+    # product goes
+    events: list = []
+    pallet = _labelled({"b1": "-x", "b2": "-x"})
+    summary, inside, _ = run_job(RunConfig(pallet=pallet, seed=0,
+                                           unreadable=frozenset({"b1"})), events)
+    by_id = {r.id: r for r in summary.per_box}
+    assert summary.ok and all(inside.values())
+    assert by_id["b1"].by_size and by_id["b1"].recognised_by == "vision"
+    assert by_id["b1"].barcode == next(b.barcode for b in pallet.boxes if b.id == "b1")
+    assert not by_id["b2"].by_size
+    assert [e for e in events if e.primitive == "kr60_to_reader"] == []
+    # the same case and a second product of its size and weight: two answers, so the
+    # reader decides the first one taken; the other is then the one product left of them
+    b1 = next(b for b in pallet.boxes if b.id == "b1")
+    b2 = next(b for b in pallet.boxes if b.id == "b2")
+    twin = b1.model_copy(update={"id": "b9", "barcode": b2.barcode,
+                                 "center": (b1.center[0], b1.center[1] - 0.45, b1.center[2])})
+    events = []
+    summary, inside, _ = run_job(RunConfig(pallet=Pallet(boxes=[b1, twin]), seed=0,
+                                           unreadable=frozenset({"b1", "b9"})), events)
+    assert summary.ok and all(inside.values())
+    first, second = sorted(summary.per_box, key=lambda r: r.stored_at)
+    assert first.recognised_by == "reader" and not first.by_size
+    assert second.by_size and {first.barcode, second.barcode} == {b1.barcode, b2.barcode}
+
+
 def test_the_reader_is_shown_the_sides_the_camera_did_not_see_bare_until_it_reads():
     # b1's label on its +y side, away from the camera; the camera saw its −x side whole
     # without a label, so that side is not shown: the others in turn until the read
     events: list = []
     pallet = _labelled({"b1": "+y", "b2": "-x"})
-    summary, inside, job = run_job(RunConfig(pallet=pallet, seed=0), events)
+    summary, inside, job = run_job(RunConfig(pallet=pallet, seed=0, recognise_by_size=False),
+                                   events)
     by_id = {r.id: r for r in summary.per_box}
     assert summary.ok and all(inside.values())
     assert by_id["b1"].recognised_by == "reader"
@@ -135,7 +165,8 @@ def test_a_label_no_scanner_can_read_sends_the_case_to_the_exception_location():
     pallet = Pallet(boxes=[b.model_copy(update={"label_readable": b.id != "b1",
                                                 "label_face": "-x"})
                            for b in builtin_pallet(0, 2).boxes])
-    with DepalletizingRun(RunConfig(pallet=pallet, seed=0), warn=quiet) as job:
+    config = RunConfig(pallet=pallet, seed=0, recognise_by_size=False)
+    with DepalletizingRun(config, warn=quiet) as job:
         summary = job.run()
         assert job.cell.compartment_of("b1") == job.cell.layout.exception_location
         notices = [n["kind"] for n in job.db.notices() if n["box"] == "b1"]
@@ -231,7 +262,7 @@ def test_the_same_seed_gives_the_same_event_log_and_summary():
 
 
 def test_cancelling_a_motion_is_a_safe_stop_that_keeps_the_case_held():
-    config = RunConfig(seed=0, boxes=2, unreadable=frozenset({"b1"}))
+    config = RunConfig(seed=0, boxes=2, unreadable=frozenset({"b1"}), recognise_by_size=False)
     events: list = []
     with DepalletizingRun(config, on_event=events.append, warn=quiet) as job:
         ex = job.executive

@@ -17,6 +17,7 @@ The planning scene, the grasp, lift and place decisions read this, never the sim
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -93,6 +94,8 @@ class HeldBelief:
     """Outward normals, in the case's own frame, of faces vision saw without a label."""
     label: tuple[float, float, float] | None = None
     """The outward normal, in the case's own frame, of the face vision saw its label on."""
+    weighed: float | None = None
+    """The wrist's reading (kg), once lifted and still."""
 
 
 class Knowledge:
@@ -111,10 +114,12 @@ class Knowledge:
         self.columns: list[Believed] = []
         self.observations = 0
         self.manifest: dict[str, Box] = {}
+        """Barcode → the manifest's case: what a barcode read tells of the held case."""
+        self.counts: Counter[str] = Counter()
+        """Barcode → how many cases of it the manifest lists."""
         self.heights: dict[str, float] = {}
         """Case → its height as measured at the reader (for a case the manifest gives no
         size): kept for a case put back, which the camera may not see whole again."""
-        """Barcode → the manifest's case: what a barcode read tells of the held case."""
 
     # -- from the camera ---------------------------------------------------------------------
 
@@ -174,8 +179,34 @@ class Knowledge:
         """The wrist's force sensor weighed the held case (its barcode's weight, when
         known, is the manifest's: that stays)."""
         h = self.held
+        if h is not None:
+            h.weighed = kg
         if h is not None and h.box.weight is None:
             h.box = h.box.model_copy(update={"weight": round(kg, 2)})
+
+    def identify(self, left: Mapping[str, int], *, side_tol: float = 0.025,
+                 height_tol: float = 0.03, weight_tol: float = 0.04) -> str | None:
+        """The one product of the manifest the held case can be, by its measured size and
+        weight, or None.
+
+        Only a case the camera saw whole (no side hidden) and the wrist weighed is
+        matched, and only against the products with cases ``left`` (barcode → cases not
+        stored yet). Each side within ``side_tol`` (m; vision measures a free case's
+        footprint to 1.4 cm at p95), the height within ``height_tol``, the weight within
+        ``weight_tol`` of the manifest's (the sensor's noise is 1 %). Two products that
+        fit are two answers: the reader decides.
+        """
+        h = self.held
+        if h is None or h.weighed is None or any(h.hidden) or h.box.barcode is not None:
+            return None
+        seen = sorted(h.size[:2])
+        fits = [code for code, b in self.manifest.items()
+                if left.get(code, 0) > 0 and b.weight is not None
+                and all(abs(a - m) <= side_tol for a, m in zip(seen, sorted(b.size[:2]),
+                                                               strict=True))
+                and abs(h.size[2] - b.size[2]) <= height_tol
+                and abs(h.weighed - b.weight) <= weight_tol * b.weight]
+        return fits[0] if len(fits) == 1 else None
 
     def learn_barcode(self, barcode: str) -> None:
         """The reader read the held case's barcode: the manifest tells its size and weight."""

@@ -115,6 +115,10 @@ def add_run_command(commands: Any) -> None:
                      metavar="SECONDS", default=60.0,
                      help="simulated seconds from a location found full to its trolley "
                           "exchanged for an empty one (default 60)")
+    run.add_argument("--no-size-recognition", dest="by_size", action="store_false",
+                     help="recognise a case only by its label (in the camera's images or at "
+                          "the barcode reader), not by a size and weight only one product "
+                          "of the manifest has")
     run.add_argument("--request", action="append", default=[], type=_scheduled,
                      metavar="BOX=P[@SECONDS]",
                      help="a request the run itself makes: case id or barcode BOX with "
@@ -188,7 +192,8 @@ def _config(args: argparse.Namespace, say: Callable[[str], None]) -> Any:
         boxes=DEFAULT_BOXES if args.boxes is None else args.boxes,
         speed=args.speed, fault_drop=args.fault_drop, db=args.db, resume=args.resume,
         gui=gui, live=args.live, exchange_time=args.exchange_time,
-        requests=tuple(args.request), broker=args.broker, cell=args.cell,
+        recognise_by_size=args.by_size, requests=tuple(args.request), broker=args.broker,
+        cell=args.cell,
         **({"strategy": args.strategy} if args.strategy else {}),
     )
 
