@@ -178,10 +178,10 @@ def test_a_negative_depth_noise_is_refused_naming_the_field(tmp_path) -> None:
     assert "camera.depth_noise" in problems
 
 
-def _heavy_case_taken_at(offset_y: float):
-    """A 40 kg case (0.6 m wide) taken with the pad ``offset_y`` off its centre (the cell
+def _heavy_case_taken_at(offset_y: float, kg: float = 40.0):
+    """A ``kg`` case (0.6 m wide) taken with the pad ``offset_y`` off its centre (the cell
     told so), carried to a trolley: the transfer's report."""
-    heavy = box("heavy", (1.0, -0.3, 0.0), (1.4, 0.3, 0.3)).model_copy(update={"weight": 40.0})
+    heavy = box("heavy", (1.0, -0.3, 0.0), (1.4, 0.3, 0.3)).model_copy(update={"weight": kg})
     cell = settled_cell([heavy])
     robot = CellRobot(cell, seed=0)
     look(robot)
@@ -189,23 +189,35 @@ def _heavy_case_taken_at(offset_y: float):
     # the cell believes the case stands off to the side: its pad lands off its centre
     robot.knowledge.pallet["heavy"] = seen.model_copy(update={
         "center": (seen.center[0], seen.center[1] + offset_y, seen.center[2]),
-        "size": (seen.size[0], 0.1, seen.size[2]), "weight": 40.0})
+        "size": (seen.size[0], 0.1, seen.size[2]), "weight": kg})
     assert robot.approach("heavy", "vertical").ok
     lift = robot.grasp()
-    return cell, lift
+    return robot, lift
 
 
 def test_a_heavy_case_taken_centrally_holds() -> None:
-    cell, lift = _heavy_case_taken_at(0.0)
+    robot, lift = _heavy_case_taken_at(0.0)
     assert lift.ok, lift.reason
-    assert cell.held is not None
+    assert robot.cell.held is not None
 
 
 def test_a_heavy_case_taken_at_its_edge_slips() -> None:
     # 40 kg 25 cm off the pad's centre: the moment peels the 160 mm pad off
-    cell, lift = _heavy_case_taken_at(0.25)
+    robot, lift = _heavy_case_taken_at(0.25)
     assert not lift.ok and lift.reason.startswith("slips: ")
-    assert cell.held is None
+    assert robot.cell.held is None
+
+
+def test_the_wrist_measures_where_a_misjudged_case_hangs_and_the_arm_carries_it_so() -> None:
+    # 20 kg taken 15 cm off its centre, the cell believing it central: it holds at rest
+    # and would peel off at full speed; the wrist's torque tells how far off it hangs
+    robot, lift = _heavy_case_taken_at(0.15, kg=20.0)
+    assert lift.ok, lift.reason
+    assert robot.knowledge.held.lever == pytest.approx(0.15, abs=0.01)
+    assert robot.knowledge.held_offset() == robot.knowledge.held.lever
+    move = robot.transfer("trolley1/2")
+    assert move.ok and not move.dropped, move.reason
+    assert robot.cell.held is not None
 
 
 def test_a_label_face_outside_the_five_is_refused_naming_the_field() -> None:

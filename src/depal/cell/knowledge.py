@@ -96,6 +96,10 @@ class HeldBelief:
     """The outward normal, in the case's own frame, of the face vision saw its label on."""
     weighed: float | None = None
     """The wrist's reading (kg), once lifted and still."""
+    lever: float | None = None
+    """How far (m) the wrist's torque puts the case's centre of mass from the pad centre,
+    its uncertainty added: measured once lifted, for a case held from above (whose pad
+    plane is the horizontal plane the moment of its weight measures)."""
 
 
 class Knowledge:
@@ -175,12 +179,15 @@ class Knowledge:
             # a case seen in part (neighbours hiding its far sides) is larger than it looks
             self.learn_barcode(box.barcode)
 
-    def learn_weight(self, kg: float) -> None:
+    def learn_weight(self, kg: float, lever: float | None = None) -> None:
         """The wrist's force sensor weighed the held case (its barcode's weight, when
-        known, is the manifest's: that stays)."""
+        known, is the manifest's: that stays) and, held from above, measured how far its
+        centre of mass hangs from the pad (``lever``, m, its uncertainty added)."""
         h = self.held
         if h is not None:
             h.weighed = kg
+            if lever is not None and h.mode == "vertical":
+                h.lever = lever
         if h is not None and h.box.weight is None:
             h.box = h.box.model_copy(update={"weight": round(kg, 2)})
 
@@ -297,10 +304,13 @@ class Knowledge:
         pad centre. Where the cell believes it — but a case with footprint sides the
         cameras did not see whole, its size not known yet, may reach past them as far as
         the manifest's longest case (0.6 m without a manifest): its centre may then lie
-        that much further off, and the pad must hold that moment."""
+        that much further off, and the pad must hold that moment. Once the wrist has
+        measured it (:attr:`HeldBelief.lever`), what it measured: the moment itself."""
         h = self.held
         if h is None:
             return 0.0
+        if h.lever is not None:
+            return h.lever
         centre = h.tcp_to_box.translation
         if not any(h.hidden):
             return float(np.hypot(*centre[:2]))

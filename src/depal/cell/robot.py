@@ -42,7 +42,7 @@ from depal.cell.trajectories import (
     into_line,
     straight_chain,
 )
-from depal.cell.world import Cell
+from depal.cell.world import TORQUE_SIGMA_NM, Cell
 from depal.selection.cases import Box, GraspMode
 
 __all__ = ["CellRobot"]
@@ -561,7 +561,11 @@ class CellRobot:
                 return report
         yield from self._settle(1.5)
         if (kg := self.cell.weigh_held()) is not None:  # lifted and still: weigh it
-            self.knowledge.learn_weight(kg)
+            # and, held from above, where its weight hangs: what the pad must hold on the
+            # way, which vision may have misjudged (3 σ of the torque's noise added)
+            lever = self.cell.lever_held(self.tcp_now().translation)
+            self.knowledge.learn_weight(kg, None if lever is None
+                                        else lever + 3 * TORQUE_SIGMA_NM / (kg * 9.81))
         return report
 
     def grasp(self, lift: float | None = None) -> MotionReport:

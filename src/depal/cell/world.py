@@ -30,6 +30,7 @@ from depal.selection.pallet import Pallet
 
 __all__ = [
     "BOX_DENSITY",
+    "TORQUE_SIGMA_NM",
     "Cell",
     "GraspAttempt",
     "Held",
@@ -46,6 +47,9 @@ LABEL_SIZE = (0.10, 0.07)
 
 BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
+
+TORQUE_SIGMA_NM = 0.2
+"""The wrist force-torque sensor's noise on each torque axis (N·m), at rest."""
 
 
 def label_patch(size: Sequence[float], axis: int) -> tuple[int, int, float, float]:
@@ -581,6 +585,22 @@ class Cell:
             return None
         mass = self.bc.getDynamicsInfo(self.boxes[self.held.box], -1)[0]
         return float(mass * (1.0 + self.rng.normal(0.0, 0.01)))
+
+    def lever_held(self, about: np.ndarray, torque_sigma: float = TORQUE_SIGMA_NM
+                   ) -> float | None:
+        """The wrist's force-torque sensor, the case lifted and still: how far (m,
+        horizontally) the held case's centre of mass hangs from the world point ``about``
+        (the TCP), from the moment of its weight about that point (±``torque_sigma`` N·m
+        of noise on each axis); None when the pad holds nothing."""
+        if self.held is None:
+            return None
+        body = self.boxes[self.held.box]
+        mass = self.bc.getDynamicsInfo(body, -1)[0]
+        com = np.asarray(self.bc.getBasePositionAndOrientation(body)[0], dtype=float)
+        weight = mass * 9.81
+        moment = (com[:2] - np.asarray(about, dtype=float)[:2]) * weight
+        moment = moment + self.rng.normal(0.0, torque_sigma, 2)
+        return float(np.hypot(*moment)) / weight
 
     def reader_reads(self, box_id: str) -> bool:
         """Whether the reader reads the case's label: readable, facing the window (within
