@@ -7,9 +7,10 @@ Each seeded pallet is ``depal generate --seed S --height H`` (mixed cases on the
 1.6 × 0.8 m footprint, 20–45 of them at 1 m), plus every pallet in ``examples/pallets``;
 each is depalletized at full speed with the default cell and catalogue. The table gives
 cases stored of cases on the pallet (let go in their compartment, and come to rest there:
-the simulator checks the second part, which the cell cannot see), the cases left and
-why, collapses, trolley
-exchanges, mean cycle (simulated), simulated and wall seconds. Runs fan out over
+the simulator checks the second part, which the cell cannot see) under their own barcode;
+the cases in the exception location (no label read anywhere and a size and weight that
+more than one product of the manifest has: staff tell what they are); the cases left and
+why; collapses, trolley exchanges, mean cycle (simulated), simulated and wall seconds. Runs fan out over
 ``--jobs`` processes; each run is seeded, so the figures do not depend on the fan-out.
 """
 
@@ -59,9 +60,13 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         # the simulator's truth, here only: a case stored under another product's barcode
         # stands in that product's location, not its own
         specs = run.cell.specs
+        excepted = {}  # no barcode known: stored in the exception location, for staff
         for r in summary.per_box:
-            if (r.stored_at is not None and r.id in specs and r.id not in misplaced
-                    and r.barcode != specs[r.id].barcode):
+            if r.stored_at is None or r.id not in specs or r.id in misplaced:
+                continue
+            if r.barcode is None:
+                excepted[r.id] = r.target
+            elif r.barcode != specs[r.id].barcode:
                 misplaced[r.id] = f"as {r.barcode} (it is {specs[r.id].barcode}), in {r.target}"
         by_size = sum(r.by_size for r in summary.per_box if r.stored_at is not None)
     wall = time.perf_counter() - t0
@@ -70,7 +75,8 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         "boxes": summary.boxes,
         # stored: let go inside their compartment and come to rest there (the simulator
         # checks the second part: the cell sees nothing inside a trolley)
-        "stored": summary.stored - len(misplaced),
+        "stored": summary.stored - len(misplaced) - len(excepted),
+        "excepted": [{"id": b, "location": where} for b, where in sorted(excepted.items())],
         "failed": [{"id": b, "reason": f"recognised {where}" if where.startswith("as ")
                     else f"let go in its compartment, came to rest {where}"}
                    for b, where in sorted(misplaced.items())]
@@ -110,20 +116,25 @@ def main() -> None:
             print(f"{row['pallet']}: {row['stored']}/{row['boxes']} in {row['wall_time_s']:.0f} s",
                   file=sys.stderr, flush=True)
     total_wall = time.perf_counter() - t0
-    print("| pallet | stored | left (why) | collapses | exchanges | mean cycle (s) "
-          "| simulated (s) | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| pallet | stored | exception location | left (why) | collapses | exchanges "
+          "| mean cycle (s) | simulated (s) | wall (s) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         left = "; ".join(f"{f['id']}: {f['reason']}" for f in r["failed"]) or "—"
         if r["stopped"]:
             left = f"{r['stopped']}; {left}"
         cycle = f"{r['mean_cycle_s']:.1f}" if r["mean_cycle_s"] is not None else "—"
-        print(f"| {r['pallet']} | {r['stored']}/{r['boxes']} | {left} | {r['collapses']} "
-              f"| {r['exchanges']} | {cycle} | {r['sim_time_s']:.0f} | {r['wall_time_s']:.0f} |")
+        excepted = ", ".join(e["id"] for e in r["excepted"]) or "—"
+        print(f"| {r['pallet']} | {r['stored']}/{r['boxes']} | {excepted} | {left} "
+              f"| {r['collapses']} | {r['exchanges']} | {cycle} | {r['sim_time_s']:.0f} "
+              f"| {r['wall_time_s']:.0f} |")
     boxes = sum(int(r["boxes"]) for r in rows)
     stored = sum(int(r["stored"]) for r in rows)
+    excepted = sum(len(r["excepted"]) for r in rows)
     cycles = [float(r["mean_cycle_s"]) for r in rows if r["mean_cycle_s"] is not None]
-    print(f"\n{stored} of {boxes} cases stored ({100 * stored / boxes:.1f} %) on {len(rows)} "
+    print(f"\n{stored} of {boxes} cases stored in their location ({100 * stored / boxes:.1f} %)"
+          f" and {excepted} in the exception location (no label read, size and weight not"
+          f" one product's: {100 * (stored + excepted) / boxes:.1f} % handled) on {len(rows)} "
           f"pallets; {sum(int(r['collapses']) for r in rows)} collapses, "
           f"{sum(int(r['exchanges']) for r in rows)} exchanges; "
           f"{sum(int(r['by_size']) for r in rows)} recognised by size and weight, "

@@ -117,6 +117,9 @@ class Depalletizer:
         """Cases whose store task failed → cases stored then: tried again after one more."""
         self.tasks_failed: dict[str, int] = {}
         self.for_operator: set[str] = set()
+        self.last_seen: dict[str, tuple[float, tuple[float, float, float]]] = {}
+        """Per case perceived, when (simulated s) and where (its centre) a frame last
+        showed it: what the run reports of a case gone from the cameras' view."""
         self.place_retry: set[str] = set()
         """Cases found with no place in an empty location from where the arm stands: IK
         seeded from home may find one, so the arm goes home before they are given up."""
@@ -174,6 +177,7 @@ class Depalletizer:
             if box not in skip:
                 world.set(box, "detected", box in seen)
         for b in per.boxes:
+            self.last_seen[b.id] = (self.cell.time, b.center)
             if b.barcode:
                 world.set(b.id, "barcode", b.barcode)
                 world.set(b.id, "known", True)

@@ -564,8 +564,18 @@ class DepalletizingRun:
                 reason = str(given_up)
             elif world.get(b.id, "waiting") and b.id in seen:
                 reason = str(world.get(b.id, "waiting"))  # failed, not retried: no change since
+            elif b.id not in seen and b.id in self.loop.last_seen:
+                # seen before, not since: it fell from the pallet out of the cameras' view
+                # (a collapse), where the arm does not reach — for an operator
+                t, (x, y, z) = self.loop.last_seen[b.id]
+                reason = (f"not seen by the cameras since {t:.0f} s, when it stood at "
+                          f"({x:.2f}, {y:.2f}, {z:.2f}): fallen off the pallet, or hidden; "
+                          "for an operator")
+                if b.id not in self.loop.for_operator:
+                    self.loop.for_operator.add(b.id)
+                    self.db.notice("operator", self.clock.now(), box=b.id, detail=reason)
             elif b.id not in seen:
-                reason = "not seen by the camera"
+                reason = "never seen by the cameras"
             elif last is not None and last.graph is not None and b.id in last.graph.index and (
                     on := last.graph.resting_on(b.id)):
                 reason = f"carries {', '.join(on)}: never lifted"

@@ -253,3 +253,23 @@ def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_l
         assert cell.held is None and job.backend.stored == [top.id]
         assert cell.in_compartment(top.id, location) and world.get(top.id, "stored")
         assert [(n["kind"], n["box"]) for n in job.db.notices()] == [("exception", top.id)]
+
+
+def test_a_case_thrown_off_the_pallet_out_of_view_is_reported_for_an_operator():
+    # a collapse throws a case seen on the pallet behind it, onto the floor where no
+    # camera looks: the run says when and where it was last seen, and asks an operator
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 3)), warn=lambda _t: None) as job:
+        world, cell = job.executive.world, job.cell
+        job.loop.perceive(world)
+        top = max(job.loop.perception.boxes, key=lambda b: b.center[2] + b.size[2] / 2)
+        cell.bc.resetBasePositionAndOrientation(cell.boxes[top.id], [2.3, 0.0, 0.3],
+                                                [0.0, 0.0, 0.0, 1.0])
+        summary = job.run()
+        notices = job.db.notices()
+    failed = dict(summary.failed)
+    assert set(failed) == {top.id} and len(summary.per_box) == 2
+    x, y, z = top.center
+    assert failed[top.id] == (f"not seen by the cameras since 0 s, when it stood at "
+                              f"({x:.2f}, {y:.2f}, {z:.2f}): fallen off the pallet, or "
+                              "hidden; for an operator")
+    assert [(n["kind"], n["box"]) for n in notices] == [("operator", top.id)]
