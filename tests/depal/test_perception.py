@@ -285,6 +285,25 @@ def test_a_side_seen_whole_before_stays_when_only_the_view_of_it_is_lost() -> No
     assert knowledge.pallet["b"].size == pytest.approx(fallen.size)
 
 
+def test_a_case_seen_smaller_where_it_stood_is_the_same_case_seen_less() -> None:
+    # seed 14's b14: 0.31 x 0.59, its +x side under a neighbour; then a frame that saw a
+    # corner of it, no side bordering on what hid the rest: it did not shrink
+    from depal.cell.knowledge import Knowledge
+
+    knowledge = Knowledge()
+    whole = box("b", (0.90, 0.21, 0.32), (1.21, 0.79, 0.48))
+    knowledge.observe([whole], hidden={"b": (False, True, False, False)})
+    corner = box("b", (0.90, 0.58, 0.17), (1.01, 0.80, 0.48))
+    knowledge.observe([corner], hidden={"b": (False, False, False, False)})
+    assert knowledge.pallet["b"].size == pytest.approx(whole.size)
+    assert knowledge.pallet["b"].center == pytest.approx(whole.center)
+    assert knowledge.hidden["b"] == (False, True, False, False)
+    # seen whole again, larger: that is what it is
+    larger = box("b", (0.90, 0.21, 0.32), (1.43, 0.79, 0.48))
+    knowledge.observe([larger], hidden={"b": (False, False, False, False)})
+    assert knowledge.pallet["b"].size == pytest.approx(larger.size)
+
+
 def test_the_reader_station_measures_the_side_it_is_shown() -> None:
     from depal.cell.frames import Pose
     from depal.cell.knowledge import Knowledge

@@ -150,9 +150,14 @@ class Knowledge:
         for k, b in self.pallet.items():  # what is hidden now was seen before
             old = before.get(k)
             now_hidden = self.hidden.get(k, (False,) * 4)
-            if (old is not None and any(now_hidden)
-                    and sum(hidden_before.get(k, (False,) * 4)) < sum(now_hidden)
-                    and _within(b, old)):
+            if old is None or not _within(b, old):
+                continue
+            # a case does not shrink: one seen smaller inside where it was seen, its top
+            # and yaw the same, is the same case seen less (the arm or a neighbour in the
+            # way, though no side of what is seen borders on what hides it)
+            shrunk = b.size[0] * b.size[1] < 0.85 * old.size[0] * old.size[1]
+            if shrunk or (any(now_hidden)
+                          and sum(hidden_before.get(k, (False,) * 4)) < sum(now_hidden)):
                 self.pallet[k] = b.model_copy(update={
                     "size": old.size, "center": old.center, "yaw": old.yaw})
                 self.hidden[k] = hidden_before.get(k, (False,) * 4)
