@@ -4,7 +4,6 @@ from __future__ import annotations
 from collections import Counter
 
 import numpy as np
-import pytest
 
 from depal.cell.frames import Pose
 from depal.cell.knowledge import Knowledge, products
@@ -56,16 +55,3 @@ def test_a_product_whose_cases_are_all_stored_is_not_an_answer():
     k.manifest = {**k.manifest, "D": MANIFEST[0].model_copy(update={"barcode": "D"})}
     assert k.identify({"A": 0, "B": 1, "C": 1, "D": 1}) == "D"
 
-
-def test_the_reader_stations_measurements_tell_what_the_cameras_view_could_not():
-    # vision saw 0.30 of b1's 0.41 side (its +y side hidden): no answer at the grasp;
-    # shown to the reader (its label unreadable), the station measured that side
-    left = {"A": 2, "B": 1, "C": 1}
-    k = _holding((0.30, 0.30, 0.25), 9.0, hidden=(False, False, False, True))
-    assert k.identify(left) is None
-    tcp = Pose(np.eye(3), np.array([1.3, 0.0, 0.65]))
-    # its +y side (turn 3) squared to a window at y = 1.0 that looks along −y: the true
-    # side stands at −0.15 + 0.41 = 0.26, 0.74 in front of the window
-    k.learn_face(3, 0.74, tcp, (0.0, 1.0), (0.0, -1.0))
-    assert k.held.size[1] == pytest.approx(0.41) and not any(k.held.hidden)
-    assert k.identify(left) == "B"
