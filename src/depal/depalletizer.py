@@ -421,8 +421,8 @@ class Depalletizer:
             if backend.stale or self.perception is None:
                 self.perceive(world)
             if lost is not None and lost not in self.perception.detected:
-                self._for_operator(world, lost, "let go where it was held (no way back to "
-                                   "the pallet), out of the camera's view")
+                self.report_for_operator(world, lost, "let go where it was held (no way back "
+                                         "to the pallet), out of the camera's view")
             result = self._select(world)
             if result.selected is not None and self._arm_in_the_way(result.selected):
                 # the arm hides part of the chosen case: look again from out of its way
@@ -494,8 +494,8 @@ class Depalletizer:
             for attr in ("given_up", "waiting", "deferred"):
                 world.unset(box, attr)
         elif self.cell.held is None:
-            self._for_operator(world, box, f"could not be put back ({why}); let go outside "
-                               f"{fallback}")
+            self.report_for_operator(world, box, f"could not be put back ({why}); let go "
+                                     f"outside {fallback}")
 
     def _arm_in_the_way(self, box: str) -> bool:
         per = self.perception
@@ -544,13 +544,14 @@ class Depalletizer:
             at = self.robot.dropped_at
             over = "" if at is None else (f" over {self.cell.layout.under(at[0], at[1])}"
                                           f" at ({at[0]:.2f}, {at[1]:.2f}, {at[2]:.2f})")
-            self._for_operator(world, box, f"dropped in transit{over}, out of the camera's view")
+            self.report_for_operator(world, box,
+                                     f"dropped in transit{over}, out of the camera's view")
             return
         where = ", ".join(f"{v:.2f}" for v in seen[box].center)  # where the camera saw it
         tilt = per.views[box].tilt_deg
         if tilt is not None and tilt > 10.0:  # the perceived box model is upright
-            self._for_operator(world, box, f"dropped in transit, lies tilted {tilt:.0f}° "
-                               f"({where})")
+            self.report_for_operator(world, box, f"dropped in transit, lies tilted "
+                                     f"{tilt:.0f}° ({where})")
             return
         boxes = self.on_pallet(world)
         mode = self._graspable(world, place=False)(seen[box], boxes, build_graph(boxes))
@@ -567,7 +568,7 @@ class Depalletizer:
         return (box not in self.for_operator
                 and not reason.startswith(("released", "over the payload")))
 
-    def _for_operator(self, world: World, box: str, why: str) -> None:
+    def report_for_operator(self, world: World, box: str, why: str) -> None:
         """A case the arm cannot take any more: given up, and a notice for an operator."""
         self.for_operator.add(box)
         world.set(box, "given_up", why)

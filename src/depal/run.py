@@ -572,8 +572,7 @@ class DepalletizingRun:
                           f"({x:.2f}, {y:.2f}, {z:.2f}): fallen off the pallet, or hidden; "
                           "for an operator")
                 if b.id not in self.loop.for_operator:
-                    self.loop.for_operator.add(b.id)
-                    self.db.notice("operator", self.clock.now(), box=b.id, detail=reason)
+                    self.loop.report_for_operator(world, b.id, reason)
             elif b.id not in seen:
                 reason = "never seen by the cameras"
             elif last is not None and last.graph is not None and b.id in last.graph.index and (
