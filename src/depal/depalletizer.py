@@ -25,7 +25,7 @@ from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
 from depal.selection.graph import REST, DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck
-from depal.unseen import over_unseen
+from depal.unseen import over_unseen, sunk_into
 from htnexec import Context, Executive, primitive
 
 if TYPE_CHECKING:
@@ -386,6 +386,9 @@ class Depalletizer:
             for u, v, kind in build_graph(grown).graph.edges(data="kind"):
                 if kind == REST and not graph.graph.has_edge(u, v):
                     graph.graph.add_edge(u, v, kind=REST)
+        for u, v in sunk_into(boxes):
+            if not graph.graph.has_edge(u, v) and not graph.graph.has_edge(v, u):
+                graph.graph.add_edge(u, v, kind=REST)
         floor = self.vision.pallet[2] if self.vision.pallet is not None else 0.0
         for u, v in over_unseen(grown, floor):
             if not graph.graph.has_edge(u, v):

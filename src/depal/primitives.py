@@ -196,22 +196,23 @@ class KR60Backend:
         ctx.world.set(box, "unread", fallback)  # kept if it waits: no second reader trip
         ctx.world.set(box, "known", True)
 
-    def identify_by_size(self, ctx: Context, box: str) -> None:
-        """A lifted case whose label no camera read: when what the camera measured of it
-        and what the wrist weighed fit one product of the manifest still on the pallet,
-        that is its product, and the reader is not needed."""
+    def identify_by_size(self, ctx: Context, box: str, by: str = "vision") -> bool:
+        """A lifted case whose label no camera read: when what was measured of it (by the
+        camera, or ``by`` the reader station's sensors) and what the wrist weighed fit one
+        product of the manifest still on the pallet, that is its product."""
         if not self.recognise_by_size or ctx.world.get(box, "known"):
-            return
+            return False
         stored = Counter(r.barcode for b in self.stored if (r := self.records.get(b)))
         knowledge = self.robot.knowledge
         code = knowledge.identify({k: n - stored[k] for k, n in knowledge.counts.items()})
         if code is None:
-            return
+            return False
         rec = self.record(box)
-        rec.barcode, rec.recognised_by, rec.by_size = code, "vision", True
+        rec.barcode, rec.recognised_by, rec.by_size = code, by, True
         knowledge.learn_barcode(code)
         ctx.world.set(box, "barcode", code)
         ctx.world.set(box, "known", True)
+        return True
 
     def let_go_in(self, box: str, location: str) -> bool:
         """Whether the arm let ``box`` go inside ``location``, by what the cell knows: where
@@ -381,9 +382,12 @@ class KR60Backend:
                     ctx.world.set(box, "at_reader", True)
                     return
                 rec.reader_turns += 1  # that face cannot be shown: the next one
-            # every side shown, no label read: staff read it at the exception location
-            self.unread(ctx, box, "cannot be read: no side shown to the reader has a "
-                        "readable label")
+            # every side shown, no label read: the station measured its sides and height,
+            # which may tell its product where the camera's view could not; else staff
+            # read it at the exception location
+            if not self.identify_by_size(ctx, box, by="reader"):
+                self.unread(ctx, box, "cannot be read: no side shown to the reader has a "
+                            "readable label")
 
         @primitive(resources=("barcode_reader",))
         def read_barcode(ctx: Context) -> None:

@@ -1,8 +1,10 @@
-"""What the cameras cannot see under a case: the supports a perceived load implies.
+"""The supports a perceived load implies beyond what the graph of exact boxes finds.
 
 A case believed to stand higher than anything seen under it stands on something no camera
 sees; :func:`over_unseen` names it and the cases that unseen support may stand on, which
-the dependency graph must not let the arm lift first.
+the dependency graph must not let the arm lift first. A case believed to sink into the top
+of the case under it stands on it: the camera misjudged a bottom it cannot see
+(:func:`sunk_into`).
 """
 
 from __future__ import annotations
@@ -13,10 +15,15 @@ import numpy as np
 
 from depal.cell.perception import SNAP
 from depal.selection.cases import Box
-from depal.selection.geometry import extents
+from depal.selection.geometry import OVERLAP_MIN, extents
 from depal.selection.graph import SIDE_SLACK
 
-__all__ = ["over_unseen"]
+__all__ = ["over_unseen", "sunk_into"]
+
+#: How far (m) a perceived case's bottom may sink into the top under it and still be taken
+#: to stand on it. A bottom is only ever inferred (from a side's height, or the top's height
+#: and a manifest size): 1–2 cm off is common, and two solid cases cannot overlap.
+SINK = 0.03
 
 
 def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
@@ -41,3 +48,20 @@ def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
             continue  # on what is seen under it
         out += [(boxes[j].id, b.id) for j in np.flatnonzero(under[i])]
     return out
+
+
+def sunk_into(boxes: Sequence[Box]) -> list[tuple[str, str]]:
+    """(under, over) for each pair whose footprints overlap and where ``over``'s bottom is
+    believed up to :data:`SINK` inside ``under``'s top: ``over`` stands on ``under``, as
+    solid cases do, though the exact-box graph (which wants the two within a centimetre)
+    does not say so. Lifted, ``under`` would drag ``over`` with it."""
+    if len(boxes) < 2:
+        return []
+    lo, hi = extents(boxes)
+    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
+    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    # [i, j]: j's bottom is inside i's top, no deeper than SINK, and j reaches higher
+    sunk = ((ox > OVERLAP_MIN) & (oy > OVERLAP_MIN) & (lo[None, :, 2] < hi[:, None, 2])
+            & (lo[None, :, 2] >= hi[:, None, 2] - SINK) & (hi[None, :, 2] > hi[:, None, 2]))
+    np.fill_diagonal(sunk, False)
+    return [(boxes[i].id, boxes[j].id) for i, j in zip(*np.nonzero(sunk), strict=True)]

@@ -229,9 +229,31 @@ def test_a_case_standing_on_what_no_camera_sees_rests_on_every_case_under_it():
     assert over_unseen([box("low", (0.9, -0.6, 0.01), (1.3, -0.2, 0.2)), far], 0.0) == []
 
 
+def test_a_case_seen_sinking_into_the_top_under_it_rests_on_it():
+    # seed 1's b23, its bottom inferred from a side 1.3 cm too low, sank into b17's top
+    # and b14's: G had no rest edge, b17 was pulled out from under it and dragged it off
+    from depal.selection.graph import build_graph
+    from depal.unseen import sunk_into
+
+    b17 = box("b17", (1.22, -0.49, 0.26), (1.70, -0.10, 0.533))
+    b14 = box("b14", (1.41, -0.09, 0.40), (1.69, 0.21, 0.54))
+    b23 = box("b23", (1.45, -0.13, 0.52), (1.70, 0.35, 0.64))
+    beside = box("beside", (1.0, -0.49, 0.26), (1.225, -0.10, 0.55))  # same layer, taller
+    boxes = [b17, b14, b23, beside]
+    assert build_graph(boxes).resting_on("b17") == []  # the exact-box graph misses it
+    assert sorted(sunk_into(boxes)) == [("b14", "b23"), ("b17", "b23")]
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 2)), warn=lambda _t: None) as job:
+        job.loop.perception = None
+        graph = job.loop._graph(boxes)
+        assert graph.resting_on("b17") == ["b23"] and graph.supports_another("b17")
+        assert graph.resting_on("beside") == []
+    # deeper than 3 cm is not a misjudged bottom: no edge
+    assert sunk_into([b17, box("deep", (1.45, -0.13, 0.49), (1.70, 0.35, 0.64))]) == []
+
+
 def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_location():
-    # a case was lifted and its store could not go on; meanwhile the camera came to
-    # believe its way back is filled from the lift's end up: it is not dropped where the
+    # a case was lifted and carried away, and its store could not go on; meanwhile the
+    # camera came to believe its way back is filled from the lift's end up: it is not dropped where the
     # arm stands, it goes to the exception location, stored there with a notice
     from depal.cell.motion import complete
 
@@ -240,6 +262,7 @@ def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_l
         job.loop.perceive(world)
         top = max(job.loop.perception.boxes, key=lambda b: b.center[2] + b.size[2] / 2)
         assert robot.approach(top.id, "vertical").ok and robot.grasp().ok
+        assert robot.home().ok  # carried away before its store failed
         lo = top.center[2] - top.size[2] / 2
         (x0, y0, _), (x1, y1, _) = (np.asarray(top.center) - np.asarray(top.size) / 2,
                                     np.asarray(top.center) + np.asarray(top.size) / 2)

@@ -304,6 +304,25 @@ def test_a_case_seen_smaller_where_it_stood_is_the_same_case_seen_less() -> None
     assert knowledge.pallet["b"].size == pytest.approx(larger.size)
 
 
+def test_a_held_case_measured_shorter_than_believed_keeps_its_top_on_the_pad() -> None:
+    # seen from above with no bottom edge in view, its height only bounded (0.35 m): the
+    # station's height sensor finds its bottom 0.162 m under its top, twice over
+    from depal.cell.frames import Pose
+    from depal.cell.knowledge import Knowledge
+    from depal.selection.cases import GraspMode
+
+    knowledge = Knowledge()
+    seen = box("b", (1.0, -0.2, 0.575), (1.49, 0.14, 0.925))
+    tcp = Pose(np.diag([1.0, -1.0, -1.0]), np.array([1.245, -0.03, 0.927]))  # pad down
+    knowledge.hold(seen, tcp, GraspMode.VERTICAL)
+    for _ in range(2):
+        knowledge.learn_bottom(0.763, tcp)
+        corners = knowledge.held_at(tcp).corners()
+        assert corners[:, 2].max() == pytest.approx(0.925, abs=1e-6)  # the top stays
+        assert corners[:, 2].min() == pytest.approx(0.763, abs=1e-6)
+    assert knowledge.held.size[2] == pytest.approx(0.162)
+
+
 def test_the_reader_station_measures_the_side_it_is_shown() -> None:
     from depal.cell.frames import Pose
     from depal.cell.knowledge import Knowledge

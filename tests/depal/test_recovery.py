@@ -127,20 +127,43 @@ def test_a_put_back_onto_a_case_that_moved_under_it_stops_at_the_force_guard() -
     assert cell.box_pose("a")[0][2] > 0.12  # it rests on "b"
 
 
-def test_a_put_back_whose_way_back_looks_taken_comes_down_from_above_and_feels_its_way() -> None:
-    # "a" taken and lifted; the camera then believes something stands where the held case
-    # is (a belief, not a body): the way back to the lift's end is "in collision", so the
-    # case comes down onto it from above, the force guard feeling what is really there
+def test_a_put_back_from_the_lifts_end_lowers_the_case_the_way_it_came() -> None:
+    # "a" lifted, and its store cannot go on before the arm moves; the cell believes a
+    # neighbour where the held case is (a case dragged up with it, seen before the lift):
+    # the lift reversed is the way back, felt by the force guard; no plan, no escape that
+    # would drag the held case through the load
     cell, robot = _on_top_of_a()
     assert robot.grasp().ok
+    lo = cell.box_state("a").center[2] - 0.125
+    robot.knowledge.pallet["dragged"] = box("dragged", (1.2, -0.2, lo + 0.01),
+                                            (1.45, 0.2, lo + 0.1))
+    robot._sync()
+    assert robot.scene.in_collision(cell.arm())
+    report = robot.put_back()
+    assert report.ok, report.reason
+    assert robot.escapes == 0 and report.phases["put_back"] < 1.0
+    assert cell.held is None
+    cell.settle()
+    assert np.linalg.norm(cell.box_pose("a")[0] - (1.15, 0.0, 0.125)) < 0.01
+
+
+def test_a_put_back_whose_way_back_looks_taken_comes_down_from_above_and_feels_its_way() -> None:
+    # "a" taken, lifted and carried away; the camera then believes something stands where
+    # the held case was at the lift's end (a belief, not a body): the way back to it is
+    # "in collision", so the case comes down onto it from above, the force guard feeling
+    # what is really there
+    cell, robot = _on_top_of_a()
+    assert robot.grasp().ok
+    lift_end = cell.arm()
     lo = cell.box_state("a").center[2] - 0.125  # the held case's bottom
+    assert robot.home().ok
     robot.knowledge.pallet["ghost"] = box("ghost", (1.0, -0.2, lo + 0.005),
                                           (1.3, 0.2, lo + 0.04))
     robot._sync()
-    assert robot.scene.in_collision(cell.arm())  # the lift's end, as the cell now believes
+    assert robot.scene.in_collision(lift_end)  # the lift's end, as the cell now believes
     report = robot.put_back()
     assert report.ok, report.reason
-    assert report.phases["put_back"] > 0.5  # up, over and down again: longer than the lift
+    assert report.phases["put_back"] > 0.5  # back, over and down again: longer than the lift
     # nothing real was in the way: the guard felt only the pallet, as the case reached it
     assert cell.held is None and {what for _, what, _ in robot.trips} <= {"pallet"}
     cell.settle()

@@ -294,8 +294,8 @@ class Knowledge:
         shift = np.zeros(3)
         for axis in range(3):
             grow = new[axis] - old[axis]
-            if axis == along:
-                shift[axis] = math.copysign(grow / 2, into[axis])
+            if axis == along:  # away from the pad when it grows, towards it when not
+                shift[axis] = grow / 2 * math.copysign(1.0, into[axis])
             elif axis == 2:
                 shift[axis] = -grow / 2
             else:

@@ -776,12 +776,16 @@ class CellRobot:
         held = self.cell.held
         if held is None:
             return report
-        took, self._took = self._took, None
+        took = self._took
         self._approached = None
         self._insert = None
         if took is not None and took.box == held.box and took.lines:
             lines = list(took.lines)
-            yield from self._move(report, lines[-1][-1], phase="put_back")
+            if not np.allclose(self.cell.arm(), lines[-1][-1], atol=1e-3):
+                yield from self._move(report, lines[-1][-1], phase="put_back")
+            # else the arm is where the lift ended (what followed it stopped before moving):
+            # the way back is the lift reversed, with no plan (nor an escape: the case held
+            # may seem to be inside the cases it lifted, which the camera saw before)
             if not report.ok and (down := self._down_onto(lines[-1][-1], took.frame)) is not None:
                 # the load changed while the case was away (what the camera saw since
                 # says its way back is taken): come down onto it from above, and let the
@@ -796,6 +800,7 @@ class CellRobot:
                     if not report.ok:  # it rests on something already: let go there
                         report.ok, report.reason = True, None
                         break
+                self._took = None
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
                 self.scene.clear_held()
@@ -808,8 +813,9 @@ class CellRobot:
                     yield from self._drive(report, self._fine(back, took.frame, "start"),
                                            physics=False, phase="retreat")
                 return report
-        if not let_go:
+        if not let_go:  # the way back is kept: a later put-back may find it free
             return report.fail("no way back to where it was taken")
+        self._took = None
         suction.release(self.cell)
         self.knowledge.let_go()
         self.scene.clear_held()
