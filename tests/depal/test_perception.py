@@ -220,6 +220,36 @@ def test_the_wrist_measures_where_a_misjudged_case_hangs_and_the_arm_carries_it_
     assert robot.cell.held is not None
 
 
+def test_a_case_vision_misplaced_is_recentred_where_the_wrist_says_it_hangs() -> None:
+    # vision puts a case 8 cm off where it stands (seed 9's b14 was 12.5 cm off: placed by
+    # that belief, it met a neighbour's top high above its spot and fell beside it); the
+    # pad lands 8 cm off the case's centre, and the wrist's torque says where it hangs
+    case = box("case", (1.0, -0.3, 0.0), (1.4, 0.3, 0.3)).model_copy(update={"weight": 12.0})
+    cell = settled_cell([case])
+    robot = CellRobot(cell, seed=0)
+    look(robot)
+    seen = robot.knowledge.pallet["case"]
+    robot.knowledge.pallet["case"] = seen.model_copy(update={
+        "center": (seen.center[0] + 0.05, seen.center[1] + 0.06, seen.center[2])})
+    assert robot.approach("case", "vertical").ok and robot.grasp().ok
+    assert robot.knowledge.recentred == 1
+    believed = robot.knowledge.held_at(robot.tcp_now()).pose.translation
+    true = cell.box_pose("case")[0]
+    assert np.hypot(*(believed - true)[:2]) < 0.01  # was 0.078
+    assert robot.transfer("trolley1/2").ok and robot.release().ok
+    cell.settle()
+    assert cell.in_compartment("case", "trolley1/2")
+
+
+def test_a_case_vision_placed_well_is_not_moved_by_the_wrists_noise() -> None:
+    case = box("case", (1.0, -0.3, 0.0), (1.4, 0.3, 0.3)).model_copy(update={"weight": 2.0})
+    cell = settled_cell([case])
+    robot = CellRobot(cell, seed=0)
+    look(robot)
+    assert robot.approach("case", "vertical").ok and robot.grasp().ok
+    assert robot.knowledge.recentred == 0
+
+
 def test_a_label_face_outside_the_five_is_refused_naming_the_field() -> None:
     from depal.selection.pallet import parse_pallet
 

@@ -125,6 +125,12 @@ def test_a_put_back_onto_a_case_that_moved_under_it_stops_at_the_force_guard() -
     cell.settle()
     assert np.linalg.norm(cell.box_pose("b")[0] - b_before) < 0.02
     assert cell.box_pose("a")[0][2] > 0.12  # it rests on "b"
+    # the pad backed off the top it let go of, from where that top came to rest (not to
+    # the pre-grasp, which is lower now: through the case)
+    top = max(cell.corners("a")[:, 2])
+    assert cell.tcp_pose("vertical").translation[2] > top + 0.05
+    robot._sync()
+    assert not robot.scene.in_collision(cell.arm())
 
 
 def test_a_put_back_from_the_lifts_end_lowers_the_case_the_way_it_came() -> None:

@@ -31,6 +31,10 @@ __all__ = ["Believed", "Knowledge", "products"]
 
 BodySpec = tuple[Sequence[float], Sequence[float], Sequence[float]]
 
+HANG_TRUST = 0.02
+"""How far (m) the wrist may put a held case's centre of mass from where vision put its
+centre before the cell believes the wrist (vision's footprint is good to 1.4 cm at p95)."""
+
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
 
 
@@ -117,6 +121,8 @@ class Knowledge:
         self.held: HeldBelief | None = None
         self.columns: list[Believed] = []
         self.observations = 0
+        self.recentred = 0
+        """Held cases recentred where the wrist's torque put them (:meth:`learn_hang`)."""
         self.manifest: dict[str, Box] = {}
         """Barcode → the manifest's case: what a barcode read tells of the held case."""
         self.counts: Counter[str] = Counter()
@@ -195,6 +201,24 @@ class Knowledge:
                 h.lever = lever
         if h is not None and h.box.weight is None:
             h.box = h.box.model_copy(update={"weight": round(kg, 2)})
+
+    def learn_hang(self, tcp: Pose, hang: np.ndarray, noise: float) -> None:
+        """Where the wrist's torque puts the centre of mass of a case held from above
+        (``hang``: world x, y from the TCP at ``tcp``, ``noise`` its 3 σ): a case seen
+        whole is believed centred there — as a case of even density is — when that is
+        more than :data:`HANG_TRUST` (or ``noise``) from where vision put it. Vision
+        misjudges the pose of a case it sees little of by up to 12 cm; placed by that
+        belief, such a case met a neighbour high above its spot and fell beside it."""
+        h = self.held
+        if h is None or h.mode != "vertical" or any(h.hidden):
+            return
+        centre = (tcp @ h.tcp_to_box).translation
+        off = tcp.translation[:2] + np.asarray(hang, dtype=float)[:2] - centre[:2]
+        if float(np.hypot(*off)) <= max(HANG_TRUST, noise):
+            return
+        move = tcp.rotation.T @ np.array([off[0], off[1], 0.0])
+        h.tcp_to_box = Pose(h.tcp_to_box.rotation, h.tcp_to_box.translation + move)
+        self.recentred += 1
 
     def identify(self, left: Mapping[str, int], *, side_tol: float = 0.025,
                  height_tol: float = 0.03, weight_tol: float = 0.04) -> str | None:

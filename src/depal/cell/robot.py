@@ -563,9 +563,12 @@ class CellRobot:
         if (kg := self.cell.weigh_held()) is not None:  # lifted and still: weigh it
             # and, held from above, where its weight hangs: what the pad must hold on the
             # way, which vision may have misjudged (3 σ of the torque's noise added)
-            lever = self.cell.lever_held(self.tcp_now().translation)
-            self.knowledge.learn_weight(kg, None if lever is None
-                                        else lever + 3 * TORQUE_SIGMA_NM / (kg * 9.81))
+            tcp = self.tcp_now()
+            hang = self.cell.hang_held(tcp.translation)
+            self.knowledge.learn_weight(kg, None if hang is None else (
+                float(np.hypot(*hang)) + 3 * TORQUE_SIGMA_NM / (kg * 9.81)))
+            if hang is not None:
+                self.knowledge.learn_hang(tcp, hang, 3 * TORQUE_SIGMA_NM / (kg * 9.81))
         return report
 
     def grasp(self, lift: float | None = None) -> MotionReport:
@@ -807,7 +810,16 @@ class CellRobot:
                 yield from self._wait(self.cell.layout.gripper.vent_s, "release")
                 yield from self._settle(1.5)
                 self._sync()
-                back = self.kr60.cartesian_path(self.cell.arm(), took.frame, took.pregrasp)
+                # off the face the pad let go of, as far as the approach came onto it:
+                # from where the case came to rest, which is higher than where it was
+                # taken when it stopped on something (a straight line to the pre-grasp
+                # would then drive the pad down through the case)
+                grasped = self.kr60.fk(took.lines[0][0], took.frame).translation
+                off = took.pregrasp.translation - grasped
+                here = self.kr60.fk(self.cell.arm(), took.frame)
+                back = self.kr60.cartesian_path(self.cell.arm(), took.frame,
+                                                Pose(took.pregrasp.rotation,
+                                                     here.translation + off))
                 ignore = self.scene.box_bodies([held.box])
                 if back is not None and self.scene.path_free(back, ignore=ignore):
                     yield from self._drive(report, self._fine(back, took.frame, "start"),

@@ -592,6 +592,14 @@ class Cell:
         horizontally) the held case's centre of mass hangs from the world point ``about``
         (the TCP), from the moment of its weight about that point (±``torque_sigma`` N·m
         of noise on each axis); None when the pad holds nothing."""
+        hang = self.hang_held(about, torque_sigma)
+        return None if hang is None else float(np.hypot(*hang))
+
+    def hang_held(self, about: np.ndarray, torque_sigma: float = TORQUE_SIGMA_NM
+                  ) -> np.ndarray | None:
+        """:meth:`lever_held` with its direction: the held case's centre of mass less
+        ``about``, horizontally (x, y in the world, m), from the two horizontal components
+        of its weight's moment (±``torque_sigma`` N·m each)."""
         if self.held is None:
             return None
         body = self.boxes[self.held.box]
@@ -600,7 +608,7 @@ class Cell:
         weight = mass * 9.81
         moment = (com[:2] - np.asarray(about, dtype=float)[:2]) * weight
         moment = moment + self.rng.normal(0.0, torque_sigma, 2)
-        return float(np.hypot(*moment)) / weight
+        return moment / weight
 
     def reader_reads(self, box_id: str) -> bool:
         """Whether the reader reads the case's label: readable, facing the window (within
