@@ -66,6 +66,14 @@ def label_patch(size: Sequence[float], axis: int) -> tuple[int, int, float, floa
 GUARD_BACK_STEPS = 10
 """Physics steps of its path the arm goes back when the force guard stops it."""
 
+SOLVER_ITERATIONS = 50
+"""Bullet's constraint-solver iterations per step (its default). Fewer step a 1 m load of 53
+cases faster (1.5 ms a step at 20, 2.0 at 30, 3.8 at 50), and standing idle for 10 s at
+most one case crept more than 1 cm at any of them; but they change what a load does when
+a case slides out from between its neighbours: over 20 full pallets, 787 (20) and 788
+(30) cases of 828 were stored against 807 and 819 (50), single pallets down to 19 of 38
+and 9 of 42."""
+
 
 @dataclass(slots=True)
 class Held:
@@ -110,12 +118,14 @@ class Cell:
         gui: bool = False,
         time_step: float = 1.0 / 240.0,
         friction: float = 0.6,
+        solver_iterations: int = SOLVER_ITERATIONS,
     ) -> None:
         self.layout = layout or load_layout()
         self.bc = BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
         c = self.bc
         c.setGravity(0, 0, -9.81)
         c.setTimeStep(time_step)
+        c.setPhysicsEngineParameter(numSolverIterations=solver_iterations)
         self.time_step = time_step
         self.friction = friction
         self.static = build_static(c, self.layout)
