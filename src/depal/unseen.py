@@ -34,8 +34,7 @@ def over_unseen(boxes: Sequence[Box], floor: float) -> list[tuple[str, str]]:
     if len(boxes) < 2:
         return []
     lo, hi = extents(boxes)
-    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
-    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    ox, oy = _footprint_overlaps(lo, hi)
     # [i, j]: j's top lies under i's footprint, lower than i's bottom
     under = (ox > SIDE_SLACK) & (oy > SIDE_SLACK) & (hi[None, :, 2] < lo[:, None, 2] + SNAP)
     np.fill_diagonal(under, False)
@@ -58,10 +57,17 @@ def sunk_into(boxes: Sequence[Box]) -> list[tuple[str, str]]:
     if len(boxes) < 2:
         return []
     lo, hi = extents(boxes)
-    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
-    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    ox, oy = _footprint_overlaps(lo, hi)
     # [i, j]: j's bottom is inside i's top, no deeper than SINK, and j reaches higher
     sunk = ((ox > OVERLAP_MIN) & (oy > OVERLAP_MIN) & (lo[None, :, 2] < hi[:, None, 2])
             & (lo[None, :, 2] >= hi[:, None, 2] - SINK) & (hi[None, :, 2] > hi[:, None, 2]))
     np.fill_diagonal(sunk, False)
     return [(boxes[i].id, boxes[j].id) for i, j in zip(*np.nonzero(sunk), strict=True)]
+
+
+def _footprint_overlaps(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """[i, j]: how far the footprints of boxes i and j (extents ``lo``, ``hi``) overlap in
+    x and in y (negative: apart)."""
+    ox = np.minimum(hi[:, None, 0], hi[None, :, 0]) - np.maximum(lo[:, None, 0], lo[None, :, 0])
+    oy = np.minimum(hi[:, None, 1], hi[None, :, 1]) - np.maximum(lo[:, None, 1], lo[None, :, 1])
+    return ox, oy

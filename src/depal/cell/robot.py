@@ -565,10 +565,11 @@ class CellRobot:
             # way, which vision may have misjudged (3 σ of the torque's noise added)
             tcp = self.tcp_now()
             hang = self.cell.hang_held(tcp.translation)
-            self.knowledge.learn_weight(kg, None if hang is None else (
-                float(np.hypot(*hang)) + 3 * TORQUE_SIGMA_NM / (kg * 9.81)))
+            noise = 3 * TORQUE_SIGMA_NM / (kg * 9.81)
+            self.knowledge.learn_weight(kg, None if hang is None
+                                        else float(np.hypot(*hang)) + noise)
             if hang is not None:
-                self.knowledge.learn_hang(tcp, hang, 3 * TORQUE_SIGMA_NM / (kg * 9.81))
+                self.knowledge.learn_hang(tcp, hang, noise)
         return report
 
     def grasp(self, lift: float | None = None) -> MotionReport:
