@@ -69,6 +69,7 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
             elif r.barcode != specs[r.id].barcode:
                 misplaced[r.id] = f"as {r.barcode} (it is {specs[r.id].barcode}), in {r.target}"
         by_size = sum(r.by_size for r in summary.per_box if r.stored_at is not None)
+        levelled, creeps = run.robot.levelled, run.robot.creeps
     wall = time.perf_counter() - t0
     return {
         "pallet": name,
@@ -86,6 +87,8 @@ def one(job: tuple[str, int | str, float, float]) -> dict[str, object]:
         "by_size": by_size,
         "by_reader": sum(r.recognised_by == "reader" for r in summary.per_box
                          if r.stored_at is not None),
+        "levelled": levelled,
+        "creeps": creeps,
         "stopped": summary.stopped,
         "operator_notices": sum(n["kind"] == "operator" for n in notices),
         "mean_cycle_s": summary.mean_cycle_s,
@@ -138,7 +141,9 @@ def main() -> None:
           f"pallets; {sum(int(r['collapses']) for r in rows)} collapses, "
           f"{sum(int(r['exchanges']) for r in rows)} exchanges; "
           f"{sum(int(r['by_size']) for r in rows)} recognised by size and weight, "
-          f"{sum(int(r['by_reader']) for r in rows)} at the reader; mean cycle "
+          f"{sum(int(r['by_reader']) for r in rows)} at the reader; "
+          f"{sum(int(r['levelled']) for r in rows)} taken tilted and levelled, "
+          f"{sum(int(r['creeps']) for r in rows)} pads felt on for a face; mean cycle "
           f"{statistics.mean(cycles):.1f} s; {total_wall:.0f} s of wall time on "
           f"{args.jobs} processes")
     if args.json:

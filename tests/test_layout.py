@@ -105,13 +105,14 @@ def test_the_selection_imports_no_simulator_and_no_other_part() -> None:
 
 CELL_LAYERS = [
     ["frames", "box_fit", "timing"],
+    ["tilted"],
     ["layout", "knowledge"],
     ["kinematics", "placement", "compute"],
     ["scene"],
     ["planning"],
     ["world", "motion", "escape", "trajectories"],
     ["grasps", "suction", "camera"],
-    ["label_reading"],
+    ["label_reading", "height_field"],
     ["perception", "placing", "carrying"],
     ["robot"],
 ]

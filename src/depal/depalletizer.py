@@ -268,6 +268,13 @@ class Depalletizer:
                                 box.id, f"{box.id} does not fit in {target} ({why})")
                             world.set(box.id, "target", fallback)
                             return mode
+                if GraspMode.VERTICAL not in check.modes(box, graph):
+                    # taken from the side it fits nowhere; from above (once what covers its
+                    # top is gone) it may: it waits for the load to change
+                    self.waiting[box.id] = len(self.backend.stored)
+                    world.set(box.id, "waiting", f"taken from the side, it does not fit in "
+                              f"{target}, even empty ({why}); its top is covered")
+                    return None
                 world.set(box.id, "given_up", f"does not fit in {target}, even empty ({why})")
             return None
 
@@ -552,7 +559,8 @@ class Depalletizer:
             return
         where = ", ".join(f"{v:.2f}" for v in seen[box].center)  # where the camera saw it
         tilt = per.views[box].tilt_deg
-        if tilt is not None and tilt > 10.0:  # the perceived box model is upright
+        if tilt is not None and tilt > 10.0 and per.views[box].tilted is None:
+            # tilted, but not by a top the pad can take along its normal (on its edge)
             self.report_for_operator(world, box, f"dropped in transit, lies tilted "
                                      f"{tilt:.0f}° ({where})")
             return

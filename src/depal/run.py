@@ -316,6 +316,7 @@ class DepalletizingRun:
         robot.knowledge.counts = Counter(b.barcode for b in manifest.boxes if b.barcode)
         check = KR60GraspCheck(robot.kr60, planning_scene(cell.layout, robot=robot.kr60),
                                seed=cfg.seed)
+        check.tilted = robot.knowledge.tilted
         robot.compute.watch(check.scene)  # Algorithm 1's grasp checks: the arm waits for them
         robot.compute.watch(vision)
         self.backend = KR60Backend(robot, db, fault_drop=self.fault_drop, seed=cfg.seed,

@@ -174,3 +174,21 @@ def test_a_put_back_whose_way_back_looks_taken_comes_down_from_above_and_feels_i
     assert cell.held is None and {what for _, what, _ in robot.trips} <= {"pallet"}
     cell.settle()
     assert np.linalg.norm(cell.box_pose("a")[0] - (1.15, 0.0, 0.125)) < 0.02
+
+
+def test_a_pad_that_finds_no_face_to_seal_on_feels_on_until_it_meets_it() -> None:
+    cell = _cell([box("a", (1.0, -0.2, 0.0), (1.3, 0.2, 0.25))])
+    robot = CellRobot(cell, seed=0)
+    look(robot)
+    # a fault: vision put the top 2.5 cm higher than it is, so the pad stops short of it
+    seen = robot.knowledge.pallet["a"]
+    robot.knowledge.pallet["a"] = seen.model_copy(update={
+        "center": (seen.center[0], seen.center[1], seen.center[2] + 0.0125),
+        "size": (seen.size[0], seen.size[1], seen.size[2] + 0.025)})
+    assert robot.approach("a", "vertical").ok
+    gap = cell.tcp_pose("vertical").translation[2] - (cell.box_pose("a")[0][2] + 0.125)
+    assert gap > 0.02  # beyond what the suction seals across
+    report = robot.grasp()
+    assert report.ok, report.reason
+    assert robot.creeps == 1
+    assert cell.held is not None and cell.held.box == "a"

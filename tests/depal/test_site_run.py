@@ -45,8 +45,12 @@ def test_requests_from_the_broker_are_made_met_and_reported(broker, listener) ->
     rejected = [e["detail"] for e in listener.events("c1", "request_rejected")]
     assert any("b99: not on the pallet" in why for why in rejected)
     assert any("not JSON" in why for why in rejected)
-    status = [b for t, b in listener.messages if t == "depal/c1/status"]
-    assert status[-1]["state"] == "idle" and status[-1]["stored"] == summary.stored
+    def status() -> list[dict]:
+        return [b for t, b in listener.messages if t == "depal/c1/status"]
+
+    # the last status is retained and may arrive after the last event on a busy machine
+    assert listener.wait_for(lambda: status() and status()[-1]["state"] == "idle", 10)
+    assert status()[-1]["stored"] == summary.stored
 
 
 @pytest.mark.slow

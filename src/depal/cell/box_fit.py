@@ -35,6 +35,7 @@ __all__ = [
     "BoxFit",
     "canonical",
     "convex_overlap",
+    "dominant_plane",
     "face_tilt",
     "fit_front",
     "fit_top",
@@ -298,35 +299,63 @@ def _hidden_sides(
     return (out[0], out[1], out[2], out[3])
 
 
+def dominant_plane(points: np.ndarray, *, tol: float = 0.01, tries: int = 64,
+                   upward: float | None = None, sample: int = 600
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """The plane (within ``tol`` m) the most ``points`` lie on: its unit normal (pointing
+    up, or along +x for a plumb one) and which points lie on it; None if none is found.
+
+    Candidates are ``tries`` planes through three points drawn with a fixed seed from at
+    most ``sample`` of them; ``upward`` (a cosine) keeps only planes whose normal is that
+    near vertical. The winner is refitted to all its points.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 3:
+        return None
+    rng = np.random.default_rng(0)
+    few = pts if len(pts) <= sample else pts[rng.choice(len(pts), sample, replace=False)]
+    best: np.ndarray | None = None
+    anchor = few[0]
+    count = 0
+    for _ in range(tries):
+        a, b, c = few[rng.choice(len(few), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-9:
+            continue
+        n = n / norm
+        if upward is not None and abs(float(n[2])) < upward:
+            continue
+        on = np.abs((few - a) @ n) < tol
+        if int(on.sum()) > count:
+            count, best = int(on.sum()), n * (1.0 if n[2] >= 0 else -1.0)
+            anchor = a
+    if best is None or count < 3:
+        return None
+    on = np.abs((pts - anchor) @ best) < tol
+    face = pts[on]
+    normal = np.linalg.svd(face - face.mean(axis=0), full_matrices=False)[2][-1]
+    if normal[2] < 0 or (normal[2] == 0 and normal[0] < 0):
+        normal = -normal
+    on = np.abs((pts - face.mean(axis=0)) @ normal) < tol
+    return normal, on
+
+
 def face_tilt(points: np.ndarray, *, tol: float = 0.01, tries: int = 64,
               min_points: int = 30) -> float | None:
     """How far (degrees) the largest flat face among a segment's ``points`` is from level
     or plumb: about 0 for a case standing upright (its top level, its sides plumb), more
     for one lying tilted on what it fell on; None for too few points.
 
-    The face is the plane (within ``tol`` m) the most points lie on, among ``tries``
-    planes through three points drawn with a fixed seed, refitted to its points.
+    The face is :func:`dominant_plane`'s.
     """
     pts = np.asarray(points, dtype=float)
     if len(pts) < min_points:
         return None
-    rng = np.random.default_rng(0)
-    best: np.ndarray | None = None
-    count = 0
-    for _ in range(tries):
-        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        norm = float(np.linalg.norm(n))
-        if norm < 1e-9:
-            continue
-        on = np.abs((pts - a) @ (n / norm)) < tol
-        if int(on.sum()) > count:
-            count, best = int(on.sum()), on
-    if best is None or count < 3:
+    plane = dominant_plane(pts, tol=tol, tries=tries)
+    if plane is None or int(plane[1].sum()) < 3:
         return None
-    face = pts[best]
-    normal = np.linalg.svd(face - face.mean(axis=0), full_matrices=False)[2][-1]
-    from_vertical = math.degrees(math.acos(min(1.0, abs(float(normal[2])))))
+    from_vertical = math.degrees(math.acos(min(1.0, abs(float(plane[0][2])))))
     return min(from_vertical, 90.0 - from_vertical)
 
 

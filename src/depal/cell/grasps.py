@@ -10,14 +10,15 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from depal.cell.frames import Pose, frame_with_z, rot_z
 from depal.cell.kinematics import CONTACT_GAP, KR60, STANDOFF, TCP_FRAMES
-from depal.cell.planning import CollisionScene, planning_scene
+from depal.cell.planning import CollisionScene, box_pose, planning_scene
+from depal.cell.tilted import TiltedTop
 from depal.selection.cases import Box, GraspMode
 from depal.selection.graph import DependencyGraph
 
@@ -80,15 +81,22 @@ class GraspTarget:
         return self.grasp.rotation[:, 2]
 
 
-def grasp_poses(box: Box, mode: GraspMode | str, standoff: float = STANDOFF) -> GraspTarget:
+def grasp_poses(box: Box, mode: GraspMode | str, standoff: float = STANDOFF,
+                tilted: TiltedTop | None = None) -> GraspTarget:
     """The grasp target of ``box`` in ``mode``.
 
-    Vertical: the top face's centre, pad normal down. Horizontal: the front face's centre
-    (the −x face at yaw 0, the one toward the robot), pad normal into it (+x at yaw 0).
-    The spin about the normal is a preference (x along the box's x for vertical grasps; for
-    horizontal ones x up, which points the flange down); the IK may turn it.
+    Vertical: the top face's centre, pad normal down (along the face's normal when the
+    case lies ``tilted``). Horizontal: the front face's centre (the −x face at yaw 0, the
+    one toward the robot), pad normal into it (+x at yaw 0). The spin about the normal is
+    a preference (x along the box's x for vertical grasps; for horizontal ones x up, which
+    points the flange down); the IK may turn it.
     """
     mode = GraspMode(mode)
+    if mode is GraspMode.VERTICAL and tilted is not None:
+        approach = -tilted.normal
+        grasp = Pose(frame_with_z(approach, tilted.axis), tilted.centre - CONTACT_GAP * approach)
+        return GraspTarget(mode, TCP_FRAMES[mode], "top", grasp,
+                           grasp.translated(-standoff * approach))
     faces = box_faces(box)
     if mode is GraspMode.VERTICAL:
         face = "top"
@@ -143,12 +151,25 @@ class KR60GraspCheck:
         self.seed = seed
         self.restarts = restarts
         self.q_ref = None if q_ref is None else np.asarray(q_ref, dtype=float)
+        self.tilted: Mapping[str, TiltedTop] = {}
+        """Cases lying tilted, by their top face (set it to the knowledge's): the vertical
+        pad takes that face, and nothing takes them from the side."""
 
     @property
     def scene(self) -> CollisionScene:
         if self._scene is None:
             self._scene = planning_scene(robot=self.robot)
         return self._scene
+
+    def _set_boxes(self, boxes: Sequence[Box]) -> None:
+        """The scene's cases: each as perceived, a tilted one as its top face says."""
+        specs = {}
+        for b in boxes:
+            tilted = self.tilted.get(b.id)
+            specs[b.id] = ((b.size, *box_pose(b)) if tilted is None else
+                           (tilted.size(), tuple(tilted.pose().translation),
+                            tilted.pose().quaternion))
+        self.scene.set_bodies(specs)
 
     def modes(self, box: Box, graph: DependencyGraph) -> list[GraspMode]:
         """The modes the geometry allows, preferred first."""
@@ -157,7 +178,7 @@ class KR60GraspCheck:
         out = []
         if not graph.covered_from_above(box.id):
             out.append(GraspMode.VERTICAL)
-        if not graph.occluded(box.id):
+        if not graph.occluded(box.id) and box.id not in self.tilted:
             out.append(GraspMode.HORIZONTAL)
         return out
 
@@ -174,8 +195,8 @@ class KR60GraspCheck:
         """
         scene = self.scene
         if boxes is not None:
-            scene.set_boxes(boxes)
-        target = grasp_poses(box, mode)
+            self._set_boxes(boxes)
+        target = grasp_poses(box, mode, tilted=self.tilted.get(box.id))
         if q_ref is None:
             q_ref = self.q_ref if self.q_ref is not None else scene.home
         robot, frame = self.robot, target.frame
@@ -242,7 +263,7 @@ class KR60GraspCheck:
         modes = self.modes(box, graph)
         if not modes:
             return
-        self.scene.set_boxes(boxes)
+        self._set_boxes(boxes)
         for mode in modes:
             if self.solve(box, mode) is not None:
                 yield mode

@@ -230,8 +230,10 @@ class KR60:
         *,
         step: float = 0.01,
         max_joint_jump: float = 0.15,
+        turn_step: float = 0.03,
     ) -> np.ndarray | None:
-        """Joint waypoints moving ``frame`` on a straight line (fixed orientation) to ``goal``.
+        """Joint waypoints moving ``frame`` on a straight line to ``goal``, turning evenly
+        from its orientation now to the goal's (about one axis, ``turn_step`` rad a point).
 
         Each point is a 6-D IK seeded by the previous one, so the arm does not flip between
         solutions; None if a point fails or two neighbours jump more than ``max_joint_jump``.
@@ -239,13 +241,16 @@ class KR60:
         q = np.asarray(q_start, dtype=float)
         start = self.fk(q, frame)
         dist = float(np.linalg.norm(goal.translation - start.translation))
-        n = max(1, math.ceil(dist / step))
+        turn = pin.log3(start.rotation.T @ goal.rotation)
+        angle = float(np.linalg.norm(turn))
+        n = max(1, math.ceil(dist / step), math.ceil(angle / turn_step))
         out = [q]
         fid = self.frame_id(frame)
         for k in range(1, n + 1):
             t = k / n
             p = start.translation + t * (goal.translation - start.translation)
-            nxt = self._dls(out[-1].copy(), fid, Pose(goal.rotation, p), False, 60, 1e-4, 1e-3)
+            rot = goal.rotation if k == n or angle < 1e-3 else start.rotation @ pin.exp3(t * turn)
+            nxt = self._dls(out[-1].copy(), fid, Pose(rot, p), False, 60, 1e-4, 1e-3)
             if nxt is None or float(np.max(np.abs(nxt - out[-1]))) > max_joint_jump:
                 return None
             out.append(nxt)

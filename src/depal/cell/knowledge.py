@@ -25,6 +25,7 @@ import numpy as np
 
 from depal.cell.box_fit import lay_footprint
 from depal.cell.frames import Pose, rot_z
+from depal.cell.tilted import TiltedTop
 from depal.selection.cases import Box, GraspMode
 
 __all__ = ["Believed", "Knowledge", "products"]
@@ -113,6 +114,8 @@ class Knowledge:
         self.pallet: dict[str, Box] = {}
         self.hidden: dict[str, tuple[bool, bool, bool, bool]] = {}
         """Per perceived case, the sides of its footprint the camera did not see whole."""
+        self.tilted: dict[str, TiltedTop] = {}
+        """The cases on the pallet lying tilted, by their top face (the pad takes it)."""
         self.bare: dict[str, list[np.ndarray]] = {}
         """Per case, the world normals of its faces vision saw whole without a label."""
         self.labels: dict[str, np.ndarray] = {}
@@ -147,11 +150,15 @@ class Knowledge:
     def observe(
         self, boxes: Iterable[Box], columns: Iterable[Believed] = (),
         hidden: Mapping[str, tuple[bool, bool, bool, bool]] | None = None,
+        tilted: Mapping[str, TiltedTop] | None = None,
     ) -> None:
         """A new perception: the pallet is what it shows (held and placed cases aside)."""
         skip = set(self.placed) | ({self.held.box.id} if self.held is not None else set())
         before, hidden_before = self.pallet, self.hidden
         self.pallet = {b.id: b for b in boxes if b.id not in skip}
+        # in place: the grasp checks read this very dict
+        self.tilted.clear()
+        self.tilted.update({k: v for k, v in (tilted or {}).items() if k in self.pallet})
         self.hidden = {k: v for k, v in (hidden or {}).items() if k in self.pallet}
         for k, b in self.pallet.items():  # what is hidden now was seen before
             old = before.get(k)
@@ -175,6 +182,7 @@ class Knowledge:
     def hold(self, box: Box, tcp: Pose, mode: GraspMode) -> None:
         """The pad of ``mode`` holds ``box`` (as perceived when approached), its TCP at ``tcp``."""
         self.pallet.pop(box.id, None)
+        self.tilted.pop(box.id, None)
         pose = Believed.of(box).pose
         def local(n: np.ndarray) -> tuple[float, float, float]:
             x, y, z = (float(v) for v in pose.rotation.T @ n)
@@ -388,6 +396,9 @@ class Knowledge:
     # -- what the planner reads ------------------------------------------------------------
 
     def believed(self, box_id: str) -> Believed | None:
+        """The case as it lies: a tilted one as its top face says, not its upright model."""
+        if (tilted := self.tilted.get(box_id)) is not None:
+            return Believed(tilted.size(), tilted.pose())
         if box_id in self.pallet:
             return Believed.of(self.pallet[box_id])
         return self.placed.get(box_id)
@@ -404,7 +415,7 @@ class Knowledge:
 
     def body_specs(self) -> dict[str, BodySpec]:
         """Every obstacle believed (the held case aside), for a collision scene."""
-        out = {k: Believed.of(b).spec() for k, b in self.pallet.items()}
+        out = {k: self.believed(k).spec() for k in self.pallet}  # type: ignore[union-attr]
         out.update({k: b.spec() for k, b in self.placed.items()})
         out.update({f"~depth{k}": c.spec() for k, c in enumerate(self.columns)})
         return out

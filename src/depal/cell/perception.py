@@ -43,8 +43,9 @@ from depal.cell.box_fit import (
     rect_corners,
 )
 from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
-from depal.cell.frames import Pose
+from depal.cell.height_field import unexplained_columns
 from depal.cell.knowledge import Believed, Knowledge, products
+from depal.cell.tilted import TiltedTop, tilted_top
 from depal.selection.cases import Box
 from depal.selection.limits import MAX_HEIGHT, MAX_SIDE, MIN_SIDE
 
@@ -87,6 +88,8 @@ class BoxView:
     """The arm stands in front of part of it: look again from out of the arm's way."""
     tilt_deg: float | None = None
     """:func:`~depal.cell.box_fit.face_tilt` of its points, when asked for (else None)."""
+    tilted: TiltedTop | None = None
+    """Its top face, when it lies tilted (the perceived box is then widened to hold it)."""
 
     @property
     def visible(self) -> float:
@@ -191,6 +194,8 @@ class VisionSystem:
         self.unreadable = frozenset(unreadable)
         """Cases whose label vision never reads (creased, glossy, printed on the back)."""
         self.read: dict[str, str | None] = {}
+        self._tops: dict[str, tuple[np.ndarray, TiltedTop | None]] = {}
+        """Per case, its fit (top, centre, footprint) and its tilted top when last fitted."""
         """Case → the barcode vision read on it (once read, known in every later frame)."""
         self.bare: dict[str, list[np.ndarray]] = {}
         """Case → world normals of its faces seen whole around their centre, no label read
@@ -227,7 +232,8 @@ class VisionSystem:
             per = replace(per, boxes=[knowledge.measured(b) for b in per.boxes])
         knowledge.bare = {k: list(v) for k, v in self.bare.items()}
         knowledge.labels = dict(self.labels)
-        knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()})
+        knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()},
+                          {k: v.tilted for k, v in per.views.items() if v.tilted is not None})
         # a side hidden now but seen whole before, the case not moved: what was seen holds
         views = {k: replace(v, hidden=knowledge.hidden.get(k, v.hidden))
                  for k, v in per.views.items()}
@@ -256,6 +262,12 @@ class VisionSystem:
         boxes: list[Box] = []
         for seg in segments:
             box = self._box(seg, fits) if seg.fit is not None else None
+            tilted = None
+            if box is not None and seg.fit is not None and not seg.fit.front_only:
+                # a case leaning on what it fell on: the fit saw its top's upper strip
+                tilted = self._tilted(seg.id, seg.fit, seg.points)
+                if tilted is not None:
+                    box = tilted.upright(box)
             detected = box is not None and seg.pixels >= self.min_pixels
             label_px, label_all = self._label_seen(cell, seg) if seg.pixels else (0, 0)
             silhouette = 0
@@ -272,7 +284,9 @@ class VisionSystem:
                     self.read[seg.id] = cell.specs[seg.id].barcode
                 # a label read once stays read: the tracker keeps the case's identity
                 recognised = detected and seg.id in self.read
-                if recognised:
+                if recognised and tilted is not None:  # the points say more than the manifest
+                    box = box.model_copy(update={"barcode": self.read[seg.id]})
+                elif recognised:
                     box = self._recognised(box, seg, self.read[seg.id])
                 elif detected and seen:  # a label in view that would not decode
                     self.labels[seg.id] = cell.label(seg.id)[1]
@@ -283,7 +297,8 @@ class VisionSystem:
                                     "none" if seg.fit is None else
                                     ("front" if seg.fit.front_only else "top"),
                                     _hidden_sides(seg.fit, box), seg.by_arm,
-                                    face_tilt(seg.points) if seg.id in tilt_of else None)
+                                    face_tilt(seg.points) if seg.id in tilt_of else None,
+                                    tilted)
             if detected and box is not None:
                 boxes.append(box)
         # front-only cases keep their bottoms: their own tops are what the rest stand on
@@ -297,44 +312,20 @@ class VisionSystem:
             [k for k, v in views.items() if v.recognised],
             views,
             frame if keep_frame else None,
-            self._height_field(frames, explained),
+            unexplained_columns(self.cameras, frames, explained, self.pallet,
+                                self.column_size),
         )
 
-    def _height_field(self, frames: Sequence[RGBDFrame], explained: set[int]) -> list[Believed]:
-        """Columns (``cell`` m square) from the pallet's top up to the highest point any
-        camera's depth shows there that no perceived case, cell furniture or the arm explains."""
-        if self.pallet is None:
-            return []
-        found = []
-        for cam, frame in zip(self.cameras, frames, strict=True):
-            mask = np.isfinite(frame.depth) & (frame.segmentation >= 0)
-            mask &= ~np.isin(frame.segmentation & 0xFFFFFF, list(explained))
-            vs, us = np.nonzero(mask)
-            found.append(cam.unproject_depth(us.astype(float), vs.astype(float),
-                                             frame.depth[vs, us]))
-        pts = np.vstack(found)
-        if len(pts) == 0:
-            return []
-        (x0, x1), (y0, y1), top = self.pallet
-        m = 0.1
-        keep = ((pts[:, 0] > x0 - m) & (pts[:, 0] < x1 + m) & (pts[:, 1] > y0 - m)
-                & (pts[:, 1] < y1 + m) & (pts[:, 2] > top + 0.02))
-        pts = pts[keep]
-        if len(pts) < 3:
-            return []
-        cell = self.column_size
-        keys = np.floor(pts[:, :2] / cell).astype(np.int64)
-        cells: dict[tuple[int, int], list[float]] = {}
-        for (i, j), z in zip(map(tuple, keys), pts[:, 2], strict=True):
-            cells.setdefault((i, j), []).append(float(z))
-        out = []
-        for (i, j), zs in sorted(cells.items()):
-            if len(zs) < 3:  # a stray pixel or two is noise
-                continue
-            z = float(np.percentile(zs, 90))
-            centre = np.array([(i + 0.5) * cell, (j + 0.5) * cell, (top + z) / 2])
-            out.append(Believed((cell, cell, z - top), Pose(np.eye(3), centre)))
-        return out
+    def _tilted(self, box_id: str, fit: BoxFit, points: np.ndarray) -> TiltedTop | None:
+        """:func:`~depal.cell.tilted.tilted_top`, fitted again only when the case's fit
+        moved (by 5 mm or more): most cases stand still from one perception to the next."""
+        key = np.concatenate([[fit.top_z], fit.center_xy, fit.footprint])
+        last = self._tops.get(box_id)
+        if last is not None and np.all(np.abs(last[0] - key) < 0.005):
+            return last[1]
+        tilted = tilted_top(points)
+        self._tops[box_id] = (key, tilted)
+        return tilted
 
     def _segment(self, frames: Sequence[RGBDFrame], box_id: str, body: int,
                  arm: np.ndarray) -> _Segment:

@@ -22,6 +22,7 @@ from depal.cell.knowledge import Knowledge
 from depal.cell.layout import Compartment
 from depal.cell.placement import facing_the_reader, place_spots, upright_orientations
 from depal.cell.planning import CollisionScene
+from depal.cell.tilted import levelled
 from depal.cell.world import Cell
 from depal.selection.cases import Box, GraspMode
 
@@ -115,8 +116,11 @@ class PlacePlanner:
         sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
         if sol is None:
             return "no reachable collision-free grasp"
+        tcp = sol.target.grasp
+        if (tilted := self.grasps.tilted.get(box.id)) is not None and mode is GraspMode.VERTICAL:
+            box, tcp = levelled(tilted, tcp, box)  # as it will hang, the wrist turned down
         box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
-        tcp_to_box = sol.target.grasp.inverse() @ box_pose
+        tcp_to_box = tcp.inverse() @ box_pose
         self.scene.set_held(box.size, TCP_FRAMES[mode],
                             (tcp_to_box.translation, tcp_to_box.quaternion))
         fitted = False

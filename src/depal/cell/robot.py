@@ -25,7 +25,7 @@ from depal.cell import suction
 from depal.cell.carrying import believed_carry, believed_hold, true_slip
 from depal.cell.compute import ComputeClock
 from depal.cell.escape import escape_path
-from depal.cell.frames import Pose
+from depal.cell.frames import Pose, frame_with_z
 from depal.cell.grasps import GraspSolution, KR60GraspCheck
 from depal.cell.kinematics import KR60, TCP_FRAMES
 from depal.cell.knowledge import Knowledge
@@ -33,6 +33,7 @@ from depal.cell.motion import MotionReport, Steps, complete, timed
 from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
 from depal.cell.planning import JointPlanner, PlannerSettings, planning_scene
+from depal.cell.tilted import levelled
 from depal.cell.timing import Trajectory, time_parameterise
 from depal.cell.trajectories import (
     Touch,
@@ -84,6 +85,8 @@ class CellRobot:
 
     VACUUM_LEAD_M = 0.01
     """The vacuum valve opens this far (m) before the pad touches."""
+    CREEP_M = 0.03
+    """How far (m) the pad feels on along its approach when it found no face to seal on."""
 
     def __init__(
         self,
@@ -106,6 +109,7 @@ class CellRobot:
                                     limits=(self.kr60.lower, self.kr60.upper))
         self.grasps = KR60GraspCheck(self.kr60, self.scene, seed=seed)
         self.knowledge = Knowledge()
+        self.grasps.tilted = self.knowledge.tilted
         self.placing = PlacePlanner(cell, self.kr60, self.scene, self.grasps, self.knowledge,
                                     seed=seed, sync=self._sync)
         self.speed = speed
@@ -136,6 +140,10 @@ class CellRobot:
         """The last straight move driven (joint polyline): the way back out of a collision."""
         self.escapes = 0
         """How often the arm had to escape from a collision."""
+        self.creeps = 0
+        """How often the pad felt on along its approach for a face to seal on."""
+        self.levelled = 0
+        """How many cases lying tilted were taken along their top and turned level."""
         self.dropped_at: np.ndarray | None = None
         """Where the held case was (its centre, as the encoders put it) when it last fell."""
 
@@ -492,6 +500,11 @@ class CellRobot:
         box_id, sol = self._pending
         attempt = suction.grasp(self.cell, box_id, sol.target.mode)
         if not attempt.ok:
+            # no seal: the face may lie further than vision put it; feel forward along
+            # the approach, slowly, until the force guard meets it, and try once more
+            yield from self._creep(sol)
+            attempt = suction.grasp(self.cell, box_id, sol.target.mode)
+        if not attempt.ok:
             return report.fail(attempt.reason or "grasp failed")
         self._pending = None
         if (slips := true_slip(None, self.cell, self.kr60)) is not None:  # the vacuum breaks
@@ -499,7 +512,12 @@ class CellRobot:
             return report.fail(f"slips: {slips[1]:.0f} N on a pad holding {slips[2]:.0f} N")
         # what the pad holds is the case as perceived, at the TCP the encoders give
         assert self._target is not None and self._target.id == box_id
-        self.knowledge.hold(self._target, self._tcp(sol.target.mode), sol.target.mode)
+        tilted = (self.knowledge.tilted.get(box_id) if sol.target.mode is GraspMode.VERTICAL
+                  else None)
+        held, tcp_held = self._target, self._tcp(sol.target.mode)
+        if tilted is not None:  # believed as it will hang once the wrist turns down
+            held, tcp_held = levelled(tilted, tcp_held, held)
+        self.knowledge.hold(held, tcp_held, sol.target.mode)
         lead = self.VACUUM_LEAD_M / (self.fine_speed * self.speed)
         yield from self._wait(max(0.0, self.cell.layout.gripper.vacuum_s - lead), "grasp")
         # the case starts on its support, maybe against neighbours (within the scene's
@@ -550,6 +568,14 @@ class CellRobot:
             lines = straight_chain(self.kr60, self.scene, q, frame, options, ignore)
         if lines is None:
             return report.fail("lift blocked")
+        if tilted is not None:
+            # clear of the neighbours, the wrist turns the pad down: the case hangs level
+            self._sync()
+            turn = self._level_turn(lines[-1][-1], frame)
+            if turn is None:
+                return report.fail("lift blocked (no room to turn the tilted case level)")
+            lines += turn
+            self.levelled += 1
         self._took = _Took(box_id, frame, sol.target.pregrasp, tuple(lines))
         for line in lines:  # what follows (the reader or the transfer) is planned meanwhile
             # slow all the way: the case slides along neighbours it may touch (a fast
@@ -574,6 +600,50 @@ class CellRobot:
 
     def grasp(self, lift: float | None = None) -> MotionReport:
         return complete(self.grasp_steps(lift))
+
+    def _creep(self, sol: GraspSolution) -> Iterator[float]:
+        """Up to :attr:`CREEP_M` further along the approach, guarded: where the pad found no
+        face to seal on."""
+        frame = sol.target.frame
+        q = self.cell.arm()
+        tcp = self.kr60.fk(q, frame)
+        on = tcp.translated(self.CREEP_M * sol.target.approach)
+        line = self.kr60.cartesian_path(q, frame, on)
+        if line is None:
+            return
+        self.creeps += 1
+        felt = MotionReport(True)
+        yield from self._drive(felt, self._fine(line, frame, "all"), physics=True,
+                               phase="descend", guard=True)
+
+    def _level_turn(self, q: np.ndarray, frame: str) -> list[np.ndarray] | None:
+        """From ``q`` (a tilted case lifted clear), the pad turned down, where that is free,
+        else first 10 or 20 cm higher: the joint lines, or None.
+
+        The turn is a joint-space line to the level pose's IK answer nearest ``q``: mostly
+        A5, and the wrist may pass its singularity (A5 = 0), where a Cartesian line's IK
+        twists A4 against A6."""
+        tcp = self.kr60.fk(q, frame)
+        level = Pose(frame_with_z((0.0, 0.0, -1.0), tcp.rotation[:, 0]), tcp.translation)
+        ignore = self.scene.held_contacts(q)
+        for rise in (0.0, 0.1, 0.2):
+            lines = []
+            qa = q
+            if rise:
+                up = self.kr60.cartesian_path(q, frame, tcp.translated((0, 0, rise)))
+                if up is None or not self.scene.path_free(up, ignore=ignore):
+                    continue
+                lines.append(up)
+                qa = up[-1]
+            q_level = self.kr60.ik(level.translated((0, 0, rise)), frame, q0=qa,
+                                   axis_free=False, restarts=0)
+            if q_level is None:
+                continue
+            steps = max(2, math.ceil(float(np.max(np.abs(q_level - qa))) / 0.02) + 1)
+            turn = np.linspace(qa, q_level, steps)
+            if self.scene.path_free(turn, ignore=ignore):
+                return [*lines, turn]
+        return None
 
     # -- after a failed grasp: let go and back away ---------------------------------------------
 

@@ -22,6 +22,11 @@ __all__ = ["GRAVITY", "GRIPPER_LINKS", "PAD_LINKS", "grasp", "hold_n", "load_n",
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 PAD_LINKS = {GraspMode.VERTICAL: "pad_vertical", GraspMode.HORIZONTAL: "pad_horizontal"}
+MAX_TOP_TILT_DEG = 50.0
+"""The vertical pad holds a case's top face tilted up to this far from level (a case lying
+tilted on what it fell on); the horizontal pad holds a side within ``max_angle_deg`` of
+plumb."""
+
 GRIPPER_LINKS = ("flange", "gripper", "pad_vertical", "pad_horizontal", "tcp_vertical",
                  "tcp_horizontal")
 """The gripper's links: a held case rests on them, so their contacts with it are off."""
@@ -31,7 +36,8 @@ def grasp(cell: Cell, box_id: str, mode: GraspMode | str, *, max_gap: float = 0.
           max_angle_deg: float = 10.0) -> GraspAttempt:
     """Switch on the ``mode`` pad: it holds ``box_id`` if it lies on the right face.
 
-    Vertical must be on the top face, horizontal on a side face; the pad normal within
+    Vertical must be on the top face (level, or tilted up to :data:`MAX_TOP_TILT_DEG`),
+    horizontal on a side face; the pad normal within
     ``max_angle_deg`` of the face's inward normal, the pad centre within ``max_gap`` of
     the face plane and inside the face. Holding is a fixed constraint at the current
     relative pose of the two centre-of-mass frames, strong enough for 60 kg.
@@ -58,8 +64,7 @@ def grasp(cell: Cell, box_id: str, mode: GraspMode | str, *, max_gap: float = 0.
     score, axis, sign, n_out = best
     if score < math.cos(math.radians(max_angle_deg)):
         return GraspAttempt(False, "pad not aligned with a face")
-    vertical_face = abs(float(n_out[2])) > math.cos(math.radians(max_angle_deg))
-    if mode is GraspMode.VERTICAL and not (vertical_face and n_out[2] > 0):
+    if mode is GraspMode.VERTICAL and n_out[2] < math.cos(math.radians(MAX_TOP_TILT_DEG)):
         return GraspAttempt(False, "vertical pad must be on the top face")
     side_tol = math.sin(math.radians(max_angle_deg))
     if mode is GraspMode.HORIZONTAL and abs(float(n_out[2])) > side_tol:
