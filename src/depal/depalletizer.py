@@ -25,7 +25,7 @@ from depal.selection.algorithm1 import SelectionResult, select
 from depal.selection.cases import Box, GraspMode
 from depal.selection.graph import REST, DependencyGraph, build_graph
 from depal.selection.grasping import GraspCheck
-from depal.unseen import over_unseen, sunk_into
+from depal.unseen import over_unseen, passes_through, sunk_into
 from htnexec import Context, Executive, primitive
 
 if TYPE_CHECKING:
@@ -370,14 +370,16 @@ class Depalletizer:
     def _graph(self, boxes: Sequence[Box]) -> DependencyGraph:
         """G, with a rest edge to whatever stands where an unrecognised case may reach past
         a side of its top the camera did not see (a taller case beside it hides that side,
-        and often rests on it: lifted, it would drag that case down)."""
+        and often rests on it: lifted, it would drag that case down), or, seen only from
+        the front, past the depth guessed for it (seed 7's b21, guessed 0.2 m deep, was
+        0.47 m: the case on its back half fell when it was lifted)."""
         graph = build_graph(boxes)
         views = self.perception.views if self.perception is not None else {}
         grown, any_grown = [], False
         longest = max((max(c.size[:2]) for c in self.vision.sizes.values()), default=0.0)
         for b in boxes:
             view = views.get(b.id)
-            if view is None or view.recognised or view.fit != "top" or not any(view.hidden):
+            if view is None or view.recognised or view.fit == "none" or not any(view.hidden):
                 grown.append(b)
                 continue
             any_grown = True
@@ -393,7 +395,9 @@ class Depalletizer:
             for u, v, kind in build_graph(grown).graph.edges(data="kind"):
                 if kind == REST and not graph.graph.has_edge(u, v):
                     graph.graph.add_edge(u, v, kind=REST)
-        for u, v in sunk_into(boxes):
+        # (through where a case may reach, too: seed 18's b19, believed 9 cm lower than it
+        # stood, passed through the strip of b10 the cameras did not see)
+        for u, v in [*sunk_into(boxes), *passes_through(grown)]:
             if not graph.graph.has_edge(u, v) and not graph.graph.has_edge(v, u):
                 graph.graph.add_edge(u, v, kind=REST)
         floor = self.vision.pallet[2] if self.vision.pallet is not None else 0.0

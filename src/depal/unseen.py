@@ -4,7 +4,8 @@ A case believed to stand higher than anything seen under it stands on something 
 sees; :func:`over_unseen` names it and the cases that unseen support may stand on, which
 the dependency graph must not let the arm lift first. A case believed to sink into the top
 of the case under it stands on it: the camera misjudged a bottom it cannot see
-(:func:`sunk_into`).
+(:func:`sunk_into`); one believed to pass deeper through the top of a lower case than
+that stands on it at least in part (:func:`passes_through`).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from depal.selection.cases import Box
 from depal.selection.geometry import OVERLAP_MIN, extents
 from depal.selection.graph import SIDE_SLACK
 
-__all__ = ["over_unseen", "sunk_into"]
+__all__ = ["over_unseen", "passes_through", "sunk_into"]
 
 #: How far (m) a perceived case's bottom may sink into the top under it and still be taken
 #: to stand on it. A bottom is only ever inferred (from a side's height, or the top's height
@@ -63,6 +64,25 @@ def sunk_into(boxes: Sequence[Box]) -> list[tuple[str, str]]:
             & (lo[None, :, 2] >= hi[:, None, 2] - SINK) & (hi[None, :, 2] > hi[:, None, 2]))
     np.fill_diagonal(sunk, False)
     return [(boxes[i].id, boxes[j].id) for i, j in zip(*np.nonzero(sunk), strict=True)]
+
+
+def passes_through(boxes: Sequence[Box]) -> list[tuple[str, str]]:
+    """(under, over) for each pair whose footprints overlap by more than
+    :data:`~depal.selection.graph.SIDE_SLACK` both ways and where ``over``, reaching
+    higher, is believed to pass more than :data:`SINK` down through ``under``'s top.
+
+    Solid cases do not: ``over``'s bottom, which the cameras did not see, is on ``under``
+    where their footprints meet (seed 10's b15, tilted 3° onto the edge of b9's top, was
+    believed to stand 25 cm lower, and fell when b9 was lifted)."""
+    if len(boxes) < 2:
+        return []
+    lo, hi = extents(boxes)
+    ox, oy = _footprint_overlaps(lo, hi)
+    # [i, j]: j's bottom is more than SINK under i's top, and j's top above it
+    through = ((ox > SIDE_SLACK) & (oy > SIDE_SLACK) & (lo[None, :, 2] < hi[:, None, 2] - SINK)
+               & (hi[None, :, 2] > hi[:, None, 2] + SINK))
+    np.fill_diagonal(through, False)
+    return [(boxes[i].id, boxes[j].id) for i, j in zip(*np.nonzero(through), strict=True)]
 
 
 def _footprint_overlaps(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

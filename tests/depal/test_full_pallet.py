@@ -229,6 +229,22 @@ def test_a_case_standing_on_what_no_camera_sees_rests_on_every_case_under_it():
     assert over_unseen([box("low", (0.9, -0.6, 0.01), (1.3, -0.2, 0.2)), far], 0.0) == []
 
 
+def test_what_stands_behind_the_face_of_a_case_seen_only_from_the_front_rests_on_it():
+    # seed 7's b21, seen only by its front, was taken as 0.2 m deep (0.47 m in truth):
+    # b31, standing on its back half, was not on it in G and fell when b21 was lifted
+    from depal.cell.perception import BoxView, Perception
+
+    front = box("b21", (0.906, -0.516, 0.242), (1.106, -0.046, 0.518))
+    behind = box("b31", (1.230, -0.413, 0.510), (1.701, -0.033, 0.726))
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 2)), warn=lambda _t: None) as job:
+        job.loop.perception = Perception(
+            [front, behind], ["b21", "b31"], [],
+            {"b21": BoxView("b21", 900, 1000, 0, 0, True, False, "front",
+                            (True, True, False, False)),
+             "b31": BoxView("b31", 900, 1000, 0, 0, True, True, "top")})
+        assert job.loop._graph([front, behind]).resting_on("b21") == ["b31"]
+
+
 def test_a_case_seen_sinking_into_the_top_under_it_rests_on_it():
     # seed 1's b23, its bottom inferred from a side 1.3 cm too low, sank into b17's top
     # and b14's: G had no rest edge, b17 was pulled out from under it and dragged it off
@@ -249,6 +265,22 @@ def test_a_case_seen_sinking_into_the_top_under_it_rests_on_it():
         assert graph.resting_on("beside") == []
     # deeper than 3 cm is not a misjudged bottom: no edge
     assert sunk_into([b17, box("deep", (1.45, -0.13, 0.49), (1.70, 0.35, 0.64))]) == []
+
+
+def test_a_case_believed_to_pass_through_the_top_of_a_lower_one_rests_on_it():
+    # seed 10's b15, tilted 3° onto the edge of b9's top: its bottom unseen, it was
+    # believed to stand 25 cm lower, through b9's corner; b9 was lifted and b15 fell off
+    from depal.unseen import passes_through
+
+    b9 = box("b9", (1.254, -0.800, 0.189), (1.696, -0.323, 0.361))
+    b15 = box("b15", (1.296, -0.362, 0.103), (1.689, 0.049, 0.444))
+    assert passes_through([b9, b15]) == [("b9", "b15")]
+    with DepalletizingRun(RunConfig(pallet=builtin_pallet(0, 2)), warn=lambda _t: None) as job:
+        job.loop.perception = None
+        assert job.loop._graph([b9, b15]).supports_another("b9")
+    # neighbours whose footprints seem to meet by a centimetre (vision's noise): nothing
+    beside = box("beside", (1.254, -0.333, 0.0), (1.696, 0.1, 0.6))
+    assert passes_through([b9, beside]) == []
 
 
 def test_a_held_case_with_no_way_back_to_the_pallet_is_stored_in_the_exception_location():

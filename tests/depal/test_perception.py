@@ -43,6 +43,22 @@ def test_a_top_face_gives_its_yaw_centre_and_footprint(yaw_deg: float) -> None:
     assert fit.top_z == pytest.approx(0.5)
 
 
+def test_a_side_a_taller_case_covers_a_third_of_is_hidden() -> None:
+    # a case standing on the +x end of this top, over its first third along y (seed 14's
+    # b22 on b14: the top seen there ends where it begins, the fitted edge short of the
+    # real one, and b14 was lifted with b22 and the case on it still on top)
+    top = _rectangle_points(0.0, size=(0.3, 0.6))  # x 1.05..1.35, y 0..0.6
+
+    def covered(samples: np.ndarray, _z: float) -> np.ndarray:
+        return (samples[:, 0] > 1.35) & (samples[:, 1] < 0.25)
+
+    fit = fit_top(top, occluded=covered)
+    assert fit is not None
+    turned = abs(fit.yaw) > math.pi / 4  # canonical: its x may run along y
+    assert fit.occluded == ((False, False, False, True) if turned
+                            else (False, True, False, False))
+
+
 def test_lines_of_a_top_face_seen_through_gaps_are_not_taken_for_a_face() -> None:
     # a case under two others: its front rim, and a line of its top through the gap
     # between them (as on a pallet where this fit once made a box 15 cm off the pallet)

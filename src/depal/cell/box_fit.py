@@ -46,6 +46,12 @@ __all__ = [
     "rect_corners",
 ]
 
+HIDDEN_SHARE = 0.3
+"""A side is hidden when something nearer the camera covers this share of the samples
+just outside it: a case standing on part of the top ends the top seen there, so the
+edge fitted across it lies short of the real one (half, and a case on a third of the
+side left the side "seen", and the case under it was lifted with it)."""
+
 MAX_TURN_DEG = 8.0
 """How far (degrees) the refined yaw may turn from the min-area rectangle's."""
 
@@ -295,7 +301,7 @@ def _hidden_sides(
             local[:, axis] = sign * (ext[axis] / 2 + 2.5 * step + 0.005)
             local[:, other] = along
             samples = centre + local @ rot.T
-            out.append(bool(np.mean(occluded(samples, top_z)) >= 0.5))
+            out.append(bool(np.mean(occluded(samples, top_z)) >= HIDDEN_SHARE))
     return (out[0], out[1], out[2], out[3])
 
 
