@@ -350,6 +350,54 @@ def test_a_case_seen_smaller_where_it_stood_is_the_same_case_seen_less() -> None
     assert knowledge.pallet["b"].size == pytest.approx(larger.size)
 
 
+def test_a_case_seen_by_its_face_then_by_its_top_is_what_its_top_shows() -> None:
+    # seed 5's b12: its front, half hidden, was fitted 13 cm off along the face and kept
+    # when its top came into view (the top lay inside it), its hidden +y side with it; the
+    # cases on that side were lifted with it
+    from depal.cell.knowledge import Knowledge
+
+    knowledge = Knowledge()
+    face = box("b12", (1.236, -0.934, 0.0), (1.691, -0.489, 0.32))
+    knowledge.observe([face], hidden={"b12": (False, False, False, False)},
+                      front_only=["b12"])
+    top = box("b12", (1.229, -0.798, 0.0), (1.699, -0.498, 0.313))
+    knowledge.observe([top], hidden={"b12": (False, False, False, True)})
+    assert knowledge.pallet["b12"].center == pytest.approx(top.center)
+    assert knowledge.hidden["b12"] == (False, False, False, True)
+    # a top seen less again keeps the top seen before
+    knowledge.observe([box("b12", (1.229, -0.798, 0.0), (1.45, -0.55, 0.313))],
+                      hidden={"b12": (False, True, False, True)})
+    assert knowledge.pallet["b12"].center == pytest.approx(top.center)
+
+
+def test_a_case_put_back_that_tipped_over_forgets_the_height_measured_of_it() -> None:
+    # seed 11's b10: measured 0.176 m tall at the reader, put back, it tipped onto its end;
+    # seen again with that height laid over it, it was carried 21 cm shorter than it stood
+    from depal.cell.frames import Pose
+    from depal.cell.knowledge import Knowledge
+    from depal.selection.cases import GraspMode
+
+    knowledge = Knowledge()
+    case = box("b10", (0.91, -0.80, 0.0), (1.34, -0.41, 0.176))
+    knowledge.observe([case])
+    tcp = Pose(np.diag([1.0, -1.0, -1.0]), np.array([1.125, -0.605, 0.178]))
+    for seen_top, kept in ((0.176, True), (0.39, False)):
+        knowledge.heights["b10"] = 0.176
+        knowledge.hold(case, tcp, GraspMode.VERTICAL)
+        knowledge.put_back(tcp)  # set down where it was taken
+        seen = box("b10", (0.91, -0.80, 0.0), (1.34, -0.41, seen_top + 0.02))
+        if not kept:  # on its end: a smaller footprint, taller
+            seen = box("b10", (1.04, -0.80, 0.0), (1.21, -0.37, seen_top))
+        got = knowledge.measured(seen)
+        assert (got.size[2] == pytest.approx(0.176)) is kept
+        assert ("b10" in knowledge.heights) is kept
+    # dropped: where and how it lies only the camera can tell
+    knowledge.heights["b10"] = 0.176
+    knowledge.hold(case, tcp, GraspMode.VERTICAL)
+    knowledge.let_go()
+    assert "b10" not in knowledge.heights
+
+
 def test_a_held_case_measured_shorter_than_believed_keeps_its_top_on_the_pad() -> None:
     # seen from above with no bottom edge in view, its height only bounded (0.35 m): the
     # station's height sensor finds its bottom 0.162 m under its top, twice over

@@ -36,6 +36,10 @@ HANG_TRUST = 0.02
 """How far (m) the wrist may put a held case's centre of mass from where vision put its
 centre before the cell believes the wrist (vision's footprint is good to 1.4 cm at p95)."""
 
+TIPPED = 0.05
+"""How far (m) a case put back may be seen from where its top was let go before the cell
+takes it to have tipped onto another face."""
+
 _SIGNS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
 
 
@@ -116,6 +120,11 @@ class Knowledge:
         """Per perceived case, the sides of its footprint the camera did not see whole."""
         self.tilted: dict[str, TiltedTop] = {}
         """The cases on the pallet lying tilted, by their top face (the pad takes it)."""
+        self.set_down: dict[str, float] = {}
+        """Cases put back on the pallet, by where their top was let go (m): one seen more
+        than :data:`TIPPED` from it lies on another face."""
+        self.front_only: set[str] = set()
+        """The cases on the pallet believed as a face showed them (their depth a guess)."""
         self.bare: dict[str, list[np.ndarray]] = {}
         """Per case, the world normals of its faces vision saw whole without a label."""
         self.labels: dict[str, np.ndarray] = {}
@@ -140,9 +149,15 @@ class Knowledge:
         """``box`` as perceived, with its height as measured at the reader if it was (its
         top where the camera saw it)."""
         height = self.heights.get(box.id)
+        top = box.center[2] + box.size[2] / 2
+        if (set_down := self.set_down.pop(box.id, None)) is not None and abs(
+                top - set_down) > TIPPED:
+            # set down on the pallet, its top is not where the pad left it: it tipped over
+            # onto another face, and what was measured of it is another side
+            self.heights.pop(box.id, None)
+            return box
         if height is None or abs(height - box.size[2]) < 1e-6:
             return box
-        top = box.center[2] + box.size[2] / 2
         return box.model_copy(update={"size": (box.size[0], box.size[1], height),
                                       "center": (box.center[0], box.center[1],
                                                  top - height / 2)})
@@ -151,10 +166,14 @@ class Knowledge:
         self, boxes: Iterable[Box], columns: Iterable[Believed] = (),
         hidden: Mapping[str, tuple[bool, bool, bool, bool]] | None = None,
         tilted: Mapping[str, TiltedTop] | None = None,
+        front_only: Iterable[str] = (),
     ) -> None:
-        """A new perception: the pallet is what it shows (held and placed cases aside)."""
+        """A new perception: the pallet is what it shows (held and placed cases aside).
+
+        ``front_only``: the cases seen only by a side face (their depth a guess)."""
         skip = set(self.placed) | ({self.held.box.id} if self.held is not None else set())
         before, hidden_before = self.pallet, self.hidden
+        front_before, self.front_only = self.front_only, set(front_only)
         self.pallet = {b.id: b for b in boxes if b.id not in skip}
         # in place: the grasp checks read this very dict
         self.tilted.clear()
@@ -165,6 +184,8 @@ class Knowledge:
             now_hidden = self.hidden.get(k, (False,) * 4)
             if old is None or not _within(b, old):
                 continue
+            if k in front_before and k not in self.front_only:
+                continue  # its top is seen now: that says more than a face's guessed depth
             # a case does not shrink: one seen smaller inside where it was seen, its top
             # and yaw the same, is the same case seen less (the arm or a neighbour in the
             # way, though no side of what is seen borders on what hides it)
@@ -174,6 +195,8 @@ class Knowledge:
                 self.pallet[k] = b.model_copy(update={
                     "size": old.size, "center": old.center, "yaw": old.yaw})
                 self.hidden[k] = hidden_before.get(k, (False,) * 4)
+                if k in front_before:
+                    self.front_only.add(k)
         self.columns = list(columns)
         self.observations += 1
 
@@ -379,12 +402,17 @@ class Knowledge:
         h = self.held
         if h is None:
             return
-        self.pallet[h.box.id] = Believed(h.size, tcp @ h.tcp_to_box).as_box(
-            h.box.id, barcode=h.box.barcode, weight=h.box.weight)
+        down = Believed(h.size, tcp @ h.tcp_to_box)
+        self.pallet[h.box.id] = down.as_box(h.box.id, barcode=h.box.barcode,
+                                            weight=h.box.weight)
+        self.set_down[h.box.id] = float(down.corners()[:, 2].max())
         self.held = None
 
     def let_go(self) -> None:
-        """The case fell: where it lies, only the camera can tell."""
+        """The case fell: where it lies, only the camera can tell (on which face, too: its
+        measured height is forgotten)."""
+        if self.held is not None:
+            self.heights.pop(self.held.box.id, None)
         self.held = None
 
     def forget(self, box_ids: Iterable[str]) -> None:

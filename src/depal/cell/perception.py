@@ -233,7 +233,8 @@ class VisionSystem:
         knowledge.bare = {k: list(v) for k, v in self.bare.items()}
         knowledge.labels = dict(self.labels)
         knowledge.observe(per.boxes, per.unexplained, {k: v.hidden for k, v in per.views.items()},
-                          {k: v.tilted for k, v in per.views.items() if v.tilted is not None})
+                          {k: v.tilted for k, v in per.views.items() if v.tilted is not None},
+                          [k for k, v in per.views.items() if v.fit == "front"])
         # a side hidden now but seen whole before, the case not moved: what was seen holds
         views = {k: replace(v, hidden=knowledge.hidden.get(k, v.hidden))
                  for k, v in per.views.items()}
