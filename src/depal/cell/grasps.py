@@ -166,9 +166,7 @@ class KR60GraspCheck:
         specs = {}
         for b in boxes:
             tilted = self.tilted.get(b.id)
-            specs[b.id] = ((b.size, *box_pose(b)) if tilted is None else
-                           (tilted.size(), tuple(tilted.pose().translation),
-                            tilted.pose().quaternion))
+            specs[b.id] = (b.size, *box_pose(b)) if tilted is None else tilted.spec()
         self.scene.set_bodies(specs)
 
     def modes(self, box: Box, graph: DependencyGraph) -> list[GraspMode]:

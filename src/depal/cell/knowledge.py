@@ -25,7 +25,7 @@ import numpy as np
 
 from depal.cell.box_fit import lay_footprint
 from depal.cell.frames import Pose, rot_z
-from depal.cell.tilted import TiltedTop
+from depal.cell.tilted import TiltedTop, levelled
 from depal.selection.cases import Box, GraspMode
 
 __all__ = ["Believed", "Knowledge", "products"]
@@ -201,6 +201,15 @@ class Knowledge:
         self.observations += 1
 
     # -- from the arm's own actions ------------------------------------------------------------
+
+    def as_held(self, box: Box, tcp: Pose, mode: GraspMode | str) -> tuple[Box, Pose]:
+        """The case and TCP a pad of ``mode`` at ``tcp`` holds ``box`` (as perceived) by, as
+        the held belief takes them: a tilted case taken from above as it will hang once
+        the wrist turns the pad down (:func:`~depal.cell.tilted.levelled`)."""
+        tilted = self.tilted.get(box.id)
+        if tilted is None or GraspMode(mode) is not GraspMode.VERTICAL:
+            return box, tcp
+        return levelled(tilted, tcp, box)
 
     def hold(self, box: Box, tcp: Pose, mode: GraspMode) -> None:
         """The pad of ``mode`` holds ``box`` (as perceived when approached), its TCP at ``tcp``."""
@@ -443,7 +452,8 @@ class Knowledge:
 
     def body_specs(self) -> dict[str, BodySpec]:
         """Every obstacle believed (the held case aside), for a collision scene."""
-        out = {k: self.believed(k).spec() for k in self.pallet}  # type: ignore[union-attr]
+        out = {k: self.tilted[k].spec() if k in self.tilted else Believed.of(b).spec()
+               for k, b in self.pallet.items()}
         out.update({k: b.spec() for k, b in self.placed.items()})
         out.update({f"~depth{k}": c.spec() for k, c in enumerate(self.columns)})
         return out

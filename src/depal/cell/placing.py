@@ -22,7 +22,6 @@ from depal.cell.knowledge import Knowledge
 from depal.cell.layout import Compartment
 from depal.cell.placement import facing_the_reader, place_spots, upright_orientations
 from depal.cell.planning import CollisionScene
-from depal.cell.tilted import levelled
 from depal.cell.world import Cell
 from depal.selection.cases import Box, GraspMode
 
@@ -116,9 +115,7 @@ class PlacePlanner:
         sol = self.grasps.solve(box, mode, q_ref=self.cell.arm())
         if sol is None:
             return "no reachable collision-free grasp"
-        tcp = sol.target.grasp
-        if (tilted := self.grasps.tilted.get(box.id)) is not None and mode is GraspMode.VERTICAL:
-            box, tcp = levelled(tilted, tcp, box)  # as it will hang, the wrist turned down
+        box, tcp = self.knowledge.as_held(box, sol.target.grasp, mode)  # a tilted one levelled
         box_pose = Pose(rot_z(box.yaw), np.asarray(box.center, dtype=float))
         tcp_to_box = tcp.inverse() @ box_pose
         self.scene.set_held(box.size, TCP_FRAMES[mode],

@@ -33,7 +33,6 @@ from depal.cell.motion import MotionReport, Steps, complete, timed
 from depal.cell.placement import facing_the_reader
 from depal.cell.placing import PlacePlanner
 from depal.cell.planning import JointPlanner, PlannerSettings, planning_scene
-from depal.cell.tilted import levelled
 from depal.cell.timing import Trajectory, time_parameterise
 from depal.cell.trajectories import (
     Touch,
@@ -514,10 +513,9 @@ class CellRobot:
         assert self._target is not None and self._target.id == box_id
         tilted = (self.knowledge.tilted.get(box_id) if sol.target.mode is GraspMode.VERTICAL
                   else None)
-        held, tcp_held = self._target, self._tcp(sol.target.mode)
-        if tilted is not None:  # believed as it will hang once the wrist turns down
-            held, tcp_held = levelled(tilted, tcp_held, held)
-        self.knowledge.hold(held, tcp_held, sol.target.mode)
+        # believed as it will hang (a tilted case once the wrist turns down)
+        self.knowledge.hold(*self.knowledge.as_held(self._target, self._tcp(sol.target.mode),
+                                                    sol.target.mode), sol.target.mode)
         lead = self.VACUUM_LEAD_M / (self.fine_speed * self.speed)
         yield from self._wait(max(0.0, self.cell.layout.gripper.vacuum_s - lead), "grasp")
         # the case starts on its support, maybe against neighbours (within the scene's

@@ -65,6 +65,11 @@ class TiltedTop:
     def size(self) -> tuple[float, float, float]:
         return self.extent[0], self.extent[1], self.depth
 
+    def spec(self) -> tuple[tuple[float, float, float], tuple[float, ...], tuple[float, ...]]:
+        """(size, position, quaternion xyzw): the case as a collision-scene body."""
+        pose = self.pose()
+        return self.size(), tuple(float(v) for v in pose.translation), pose.quaternion
+
     def corners(self) -> np.ndarray:
         """The 8 corners of the tilted case (the face, and the face ``depth`` below it)."""
         r = self.rotation()
