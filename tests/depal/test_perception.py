@@ -476,3 +476,18 @@ def test_a_case_seen_in_part_is_carried_as_if_its_centre_were_as_far_off_as_it_m
     # the reader station measured its +x side: the centre is where the cell believes it
     knowledge.learn_face(2, 0.55, tcp, (2.0, 0.0), (-1.0, 0.0))
     assert knowledge.held_offset() == pytest.approx(0.125)
+
+
+def test_a_case_fallen_beside_the_pallet_stands_on_the_floor() -> None:
+    # seed 11's b10 fell off onto its end beside the pallet: believed to stand on the
+    # pallet's top, it was carried 15 cm shorter than it stood and hit a shelf's board
+    cell = settled_cell([
+        box("deck", (1.2, -0.2, 0.0), (1.5, 0.2, 0.2)),
+        box("fallen", (0.70, -0.15, -0.15), (0.88, 0.15, 0.25)),
+    ])
+    fallen, _ = _perceived(cell, "fallen")
+    assert fallen.size[2] == pytest.approx(0.40, abs=0.02)
+    assert fallen.center[2] - fallen.size[2] / 2 == pytest.approx(-0.15, abs=0.02)
+    deck, _ = _perceived(cell, "deck")  # one on the deck still stands on the deck
+    assert deck.center[2] - deck.size[2] / 2 == pytest.approx(0.0, abs=0.01)
+    cell.close()

@@ -90,8 +90,24 @@ def test_same_seed_same_path_and_trivial_moves_skip_search(
     assert direct.ok and len(direct.path) == 2 and direct.solve_s == 0.0
 
 
+def test_a_search_gives_up_after_its_budget_of_checks_whatever_the_machine(
+    kr60: KR60, scene: CollisionScene
+) -> None:
+    # a wall-time limit made a hard query pass or fail with the machine's load: the budget
+    # is counted in checks, so a query that runs out does so at the same check every time
+    q0 = np.array([0.0, -1.2, 1.9, 0.0, 0.9, 0.0])
+    start, goal = _over(kr60, 0.5, q0), _over(kr60, -0.5, q0)
+    lower, upper = kr60.lower.copy(), kr60.upper.copy()
+    for j in (1, 2, 4):  # the arm may not rise over the stack: no way round it
+        lower[j], upper[j] = min(start[j], goal[j]) - 0.05, max(start[j], goal[j]) + 0.05
+    planner = JointPlanner(scene, lower, upper, PlannerSettings(max_checks=2000))
+    a, b = (planner.plan(start, goal, seed=3) for _ in range(2))
+    assert not a.ok and a.reason == "no path in 2,000 checks"
+    assert a.checks == b.checks and 2000 <= a.checks < 3000
+
+
 def test_invalid_queries_say_why(kr60: KR60, scene: CollisionScene) -> None:
-    planner = JointPlanner(scene, kr60.lower, kr60.upper, PlannerSettings(time_limit=0.5))
+    planner = JointPlanner(scene, kr60.lower, kr60.upper, PlannerSettings(max_checks=15_000))
     inside = kr60.ik(Pose(DOWN, np.array([1.3, 0.0, 0.6])), "tcp_vertical", seed=1)
     assert inside is not None and scene.in_collision(inside)
     plan = planner.plan(scene.home, inside)
@@ -105,7 +121,7 @@ def test_a_wrist_past_the_planning_bounds_plans_its_way_back(kr60: KR60,
                                                              scene: CollisionScene) -> None:
     lower, upper = kr60.lower.copy(), kr60.upper.copy()
     lower[5], upper[5] = -1.5 * np.pi, 1.5 * np.pi  # plans keep A6 within ±270°
-    planner = JointPlanner(scene, lower, upper, PlannerSettings(time_limit=0.5),
+    planner = JointPlanner(scene, lower, upper, PlannerSettings(max_checks=15_000),
                            limits=(kr60.lower, kr60.upper))
     past = scene.home.copy()
     past[5] = np.radians(294.0)  # where a straight lift left it: within A6's ±350°

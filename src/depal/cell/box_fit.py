@@ -33,6 +33,7 @@ import numpy as np
 
 __all__ = [
     "BoxFit",
+    "bottom_edge",
     "canonical",
     "convex_overlap",
     "dominant_plane",
@@ -461,3 +462,19 @@ def lay_footprint(
         elif pos and not neg:
             shift[axis] = short / 2
     return ext, shift
+
+
+def bottom_edge(pts: np.ndarray, us: np.ndarray, vs: np.ndarray, shape: tuple[int, ...]
+                ) -> float:
+    """The height of a segment's bottom edge (its points ``pts`` at pixels ``us``, ``vs`` of
+    an image of ``shape``): its lowest row of points less half the height one image row
+    spans there (on a side face seen at a slant, several cm)."""
+    z = pts[:, 2]
+    low = float(np.percentile(z, 0.5))
+    zimg = np.full(shape, np.nan)
+    zimg[vs, us] = z
+    pick = (z < low + 0.01) & (vs > 0)
+    gaps = zimg[vs[pick] - 1, us[pick]] - z[pick]
+    gaps = gaps[np.isfinite(gaps) & (gaps > 0)]
+    gap = float(np.clip(np.median(gaps), 0.0, 0.06)) if len(gaps) else 0.0
+    return low - gap / 2

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from depal.cell.layout import CameraSpec
     from depal.cell.world import Cell
 
-__all__ = ["Camera", "DepthNoise", "RGBDFrame", "capture"]
+__all__ = ["Camera", "DepthNoise", "RGBDFrame", "capture", "dilate"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -167,3 +167,16 @@ def capture(
     if noise is not None:
         depth = noise.apply(depth, rng if rng is not None else np.random.default_rng(0))
     return RGBDFrame(rgb, depth, seg, buf)
+
+
+def dilate(mask: np.ndarray, px: int) -> np.ndarray:
+    """``mask`` grown by ``px`` pixels (a square dilation)."""
+    out = mask.copy()
+    for _ in range(px):
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        out = grown
+    return out

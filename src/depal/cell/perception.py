@@ -34,6 +34,7 @@ import numpy as np
 from depal.cell import label_reading
 from depal.cell.box_fit import (
     BoxFit,
+    bottom_edge,
     canonical,
     face_tilt,
     fit_front,
@@ -42,7 +43,7 @@ from depal.cell.box_fit import (
     overlap_share,
     rect_corners,
 )
-from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture
+from depal.cell.camera import Camera, DepthNoise, RGBDFrame, capture, dilate
 from depal.cell.height_field import unexplained_columns
 from depal.cell.knowledge import Believed, Knowledge, products
 from depal.cell.tilted import TiltedTop, tilted_top
@@ -159,6 +160,7 @@ class VisionSystem:
         noise: DepthNoise | None = None,
         manifest: Iterable[Box] = (),
         pallet: tuple[tuple[float, float], tuple[float, float], float] | None = None,
+        floor_z: float | None = None,
         min_pixels: int = 40,
         min_label_pixels: int = 10,
         min_label_share: float = 0.6,
@@ -180,6 +182,9 @@ class VisionSystem:
         """The manifest's tallest case: no case seen is taller (None: no manifest)."""
         self.pallet = pallet
         """The pallet's footprint ((x lo, x hi), (y lo, y hi)) and top z; None: anywhere, z 0."""
+        self.floor_z = floor_z
+        """The floor's height: what a case beside the pallet (fallen off) stands on; None: the
+        pallet's top is under every case."""
         self.min_pixels = min_pixels
         self.min_label_pixels = min_label_pixels
         """The fewest pixels of a label in view for it to be decoded from the image."""
@@ -216,6 +221,7 @@ class VisionSystem:
         (cx, cy, cz), (sx, sy, sz) = pal.center, pal.size
         options.setdefault("pallet", ((cx - sx / 2, cx + sx / 2), (cy - sy / 2, cy + sy / 2),
                                       cz + sz / 2))
+        options.setdefault("floor_z", cell.layout.floor_z)
         return VisionSystem(Camera.from_spec(spec), **options)
 
     # -- one frame ---------------------------------------------------------------------------
@@ -250,7 +256,7 @@ class VisionSystem:
         frames = [capture(cell, cam, noise=self.noise, rng=self.rng) for cam in self.cameras]
         frame = frames[0]
         skip = set(exclude)
-        arm = _grow(np.isin(frame.segmentation, [cell.robot.body]
+        arm = dilate(np.isin(frame.segmentation, [cell.robot.body]
                             + [cell.boxes[k] for k in skip if k in cell.boxes]), 2)
         segments = [self._segment(frames, box_id, body, arm) for box_id, body in
                     sorted(cell.boxes.items()) if box_id not in skip]
@@ -359,8 +365,8 @@ class VisionSystem:
             for look in looks:
                 if len(look.points) and self._bottom_seen(look, fit.lowest_z, body):
                     fit = replace(fit, bottom_seen=True,
-                                  lowest_z=_bottom_edge(look.points, *look.valid_uv[::-1],
-                                                        look.frame))
+                                  lowest_z=bottom_edge(look.points, *look.valid_uv[::-1],
+                                                       look.frame.depth.shape))
                     break
         seg.fit = fit
         return seg
@@ -447,7 +453,7 @@ class VisionSystem:
         """Where the case's bottom is: on the highest surface seen under its footprint (the
         pallet, a case's top, several at one height that it bridges) below every point seen
         of it, snapped to when its bottom edge was seen within 3 cm: no gap G would miss."""
-        best = self.pallet[2] if self.pallet is not None else 0.0
+        best = self._ground(corners)
         tops: list[tuple[float, float]] = []  # (top, share of the footprint it covers)
         for other, f in fits.items():
             if other == box_id:
@@ -471,6 +477,17 @@ class VisionSystem:
         if fit.bottom_seen and best + SNAP < fit.lowest_z < fit.top_z - MIN_CASE_HEIGHT:
             return fit.lowest_z  # it stands on something the camera does not see
         return best
+
+    def _ground(self, corners: np.ndarray) -> float:
+        """The pallet's top under a footprint over its deck; the floor under one beside it
+        (a case fallen off: the pallet is a solid block, nothing stands half in it)."""
+        if self.pallet is None:
+            return 0.0
+        (x0, x1), (y0, y1), top = self.pallet
+        if self.floor_z is None:
+            return top
+        deck = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+        return top if overlap_share(corners, deck) >= MIN_SUPPORT else self.floor_z
 
     @staticmethod
     def _front_tops(fits: dict[str, BoxFit]) -> dict[str, BoxFit]:
@@ -597,19 +614,6 @@ def _stand_on(boxes: list[Box], keep: set[str]) -> list[Box]:
     return out
 
 
-def _grow(mask: np.ndarray, px: int) -> np.ndarray:
-    """The mask grown by ``px`` pixels (a square dilation)."""
-    out = mask.copy()
-    for _ in range(px):
-        grown = out.copy()
-        grown[1:] |= out[:-1]
-        grown[:-1] |= out[1:]
-        grown[:, 1:] |= out[:, :-1]
-        grown[:, :-1] |= out[:, 1:]
-        out = grown
-    return out
-
-
 def _hidden_sides(fit: BoxFit | None, box: Box | None) -> tuple[bool, bool, bool, bool]:
     """The fit's hidden sides in the perceived case's frame (its depth, for a case seen
     only from one side: its back was not seen)."""
@@ -626,17 +630,3 @@ def _hidden_sides(fit: BoxFit | None, box: Box | None) -> tuple[bool, bool, bool
     if turns % 2 == 0:
         return h
     return (h[2], h[3], h[0], h[1])
-
-
-def _bottom_edge(pts: np.ndarray, us: np.ndarray, vs: np.ndarray, frame: RGBDFrame) -> float:
-    """The height of a segment's bottom edge: its lowest row of points less half the
-    height one image row spans there (on a side face seen at a slant, several cm)."""
-    z = pts[:, 2]
-    low = float(np.percentile(z, 0.5))
-    zimg = np.full(frame.depth.shape, np.nan)
-    zimg[vs, us] = z
-    pick = (z < low + 0.01) & (vs > 0)
-    gaps = zimg[vs[pick] - 1, us[pick]] - z[pick]
-    gaps = gaps[np.isfinite(gaps) & (gaps > 0)]
-    gap = float(np.clip(np.median(gaps), 0.0, 0.06)) if len(gaps) else 0.0
-    return low - gap / 2

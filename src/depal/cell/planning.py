@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
+from depal.cell.bullet_client import BoundClient
 from depal.cell.kinematics import KR60
 from depal.cell.layout import CellLayout, load_layout
 from depal.cell.scene import build_static, link_boxes, load_robot
@@ -279,12 +279,15 @@ class CollisionScene:
 class PlannerSettings:
     """RRTConnect settings; the defaults are measured ones (docs/cell.md, "Planner settings")."""
 
-    time_limit: float = 3.0
-    """Seconds RRTConnect may search before giving up."""
+    max_checks: int = 100_000
+    """Validity checks RRTConnect may make before giving up (about 3 s on a 2-core machine).
+    A budget of work, not of seconds: a query gives the same answer on any machine, busy
+    or idle, so a run with the same seed gives the same event log."""
     simplify_rounds: int = 4
     """Passes of vertex reduction + shortcuts + collapsing (fewer when a pass changes nothing)."""
-    simplify_time: float = 0.5
-    """Wall-time cap on simplification (checked between passes): it can cost more than a solve."""
+    simplify_checks: int = 20_000
+    """Validity checks after which no further simplification pass starts (checked between
+    passes: a pass can cost more than the solve)."""
     resolution: float = 0.01
     """Joint step (rad, L2 over the six joints) between validity checks along a motion."""
     range: float = 0.0
@@ -412,21 +415,24 @@ class JointPlanner:
         goal[0:n] = [float(v) for v in qb]
         ss.setStartAndGoalStates(start, goal)
         t0 = time.perf_counter()
-        status = ss.solve(s.time_limit)
+        budget = scene.checks + s.max_checks
+        status = ss.solve(ob.PlannerTerminationCondition(lambda: scene.checks >= budget))
         solve_s = time.perf_counter() - t0
         if status != ob.PlannerStatus.EXACT_SOLUTION:
-            return MotionPlan(False, empty, solve_s, reason=f"no path in {s.time_limit:g} s",
+            return MotionPlan(False, empty, solve_s,
+                              reason=f"no path in {s.max_checks:,} checks",
                               checks=scene.checks - checks0)
         path = ss.getSolutionPath()
         t1 = time.perf_counter()
         # fixed passes rather than ss.simplifySolution(t): a time budget makes the result
-        # depend on the machine's speed; the time cap only stops passes in a pathological case
+        # depend on the machine's speed; the check cap only stops passes in a pathological case
         simplifier = og.PathSimplifier(si)
+        cap = scene.checks + s.simplify_checks
         for _ in range(s.simplify_rounds):
             changed = simplifier.reduceVertices(path)
             changed = simplifier.partialShortcutPath(path) or changed
             changed = simplifier.collapseCloseVertices(path) or changed
-            if not changed or time.perf_counter() - t1 > s.simplify_time:
+            if not changed or scene.checks > cap:
                 break
         simplify_s = time.perf_counter() - t1
         pts = np.array([path.getState(k)[0:n] for k in range(path.getStateCount())], dtype=float)
@@ -442,7 +448,7 @@ def planning_scene(
     Every obstacle is ``margin`` larger than in the cell: the clearance planned motions keep.
     """
     layout = layout or load_layout()
-    c = BulletClient(connection_mode=p.DIRECT)
+    c = BoundClient(connection_mode=p.DIRECT)
     statics = build_static(c, layout, visual=False, inflate=margin)
     handle = load_robot(c, layout, statics)
     return CollisionScene(c, handle.body, handle.joints, handle.links, statics.bodies,

@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
-from pybullet_utils.bullet_client import BulletClient
 
+from depal.cell.bullet_client import BoundClient
 from depal.selection.cases import Box
 
 __all__ = ["JOLT_G", "JOLT_S", "LoadPhysics", "RemovalReport"]
@@ -62,7 +62,7 @@ class LoadPhysics:
     """The load of ``boxes`` in a PyBullet world of its own (DIRECT, deterministic)."""
 
     def __init__(self, boxes: Sequence[Box]) -> None:
-        self.bc = c = BulletClient(connection_mode=p.DIRECT)
+        self.bc = c = BoundClient(connection_mode=p.DIRECT)
         c.setGravity(0, 0, -9.81)
         c.setTimeStep(STEP)
         plane = c.createCollisionShape(p.GEOM_PLANE)
