@@ -104,7 +104,7 @@ def test_the_selection_imports_no_simulator_and_no_other_part() -> None:
 
 
 CELL_LAYERS = [
-    ["frames", "box_fit", "timing", "bullet_client"],
+    ["frames", "box_fit", "timing", "bullet_client", "sleeping"],
     ["tilted"],
     ["layout", "knowledge"],
     ["kinematics", "placement", "compute"],

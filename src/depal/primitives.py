@@ -299,7 +299,10 @@ class KR60Backend:
         for attr in ("taken", "approached", "at_reader"):
             ctx.world.unset(box, attr)
         if rec.attempts >= self.max_takes:
-            self.give_up(ctx, box, f"dropped in transit {rec.drops} times")
+            # it lies within reach, but the arm takes it no more: staff pick it up
+            why = f"dropped in transit {rec.drops} times"
+            self.give_up(ctx, box, why)
+            self.db.notice("operator", self.cell.time, box=box, detail=why)
 
     def give_up(self, ctx: Context, box: str, reason: str) -> None:
         ctx.world.set(box, "given_up", reason)

@@ -126,6 +126,30 @@ def test_collapse_is_detected_when_a_support_is_removed() -> None:
     assert cell.moved_boxes(exclude=["over"]) == []
 
 
+def test_a_load_put_to_sleep_wakes_where_a_case_is_pulled_from_under_another() -> None:
+    import pybullet as p
+
+    cell = _cell([box("under", (1.2, -0.2, 0.0), (1.6, 0.2, 0.3)),
+                  box("over", (1.25, -0.15, 0.3), (1.55, 0.15, 0.5)),
+                  box("aside", (1.2, 0.3, 0.0), (1.5, 0.6, 0.3))])
+    cell.doze()  # all at rest: Bullet steps none of them now
+    body = cell.boxes["under"]
+    cell.grip(body)  # what a grasp does: the case taken is woken
+    start = cell.box_pose("under")[0]
+    cid = cell.bc.createConstraint(body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                   start.tolist())
+    for k in range(240):  # pulled out towards -y in a second
+        cell.bc.changeConstraint(cid, (start + np.array([0.0, -0.7 * k / 240, 0.02])).tolist(),
+                                 maxForce=5000)
+        cell._step()
+    cell.bc.removeConstraint(cid)
+    cell.settle(max_s=2.0)
+    # what stood on it woke and went with it; what nothing touched slept on
+    assert cell.box_pose("under")[0][1] < start[1] - 0.6
+    assert cell.moved_boxes(exclude=["under"]) == ["over"]
+    assert cell.box_pose("over")[0][1] < -0.2
+
+
 def test_same_seed_same_world() -> None:
     poses = []
     for _ in range(2):

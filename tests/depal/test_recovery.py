@@ -192,3 +192,23 @@ def test_a_pad_that_finds_no_face_to_seal_on_feels_on_until_it_meets_it() -> Non
     assert report.ok, report.reason
     assert robot.creeps == 1
     assert cell.held is not None and cell.held.box == "a"
+
+
+def test_an_insert_stopped_well_short_of_its_spot_comes_out_and_goes_elsewhere() -> None:
+    # seed 11: a case the cell had placed moved, unseen, under the next case's spot; the
+    # guard stopped that case 25 cm above its spot and it was let go there: it fell onto
+    # the other and slid out of the trolley. Here a case the cell does not know of stands
+    # where the first spot is
+    cell = settled_cell([box("c", (1.02, -0.33, 0.0), (1.37, -0.07, 0.22)),
+                         box("ghost", (1.06, -1.40, 0.55), (1.40, -1.07, 0.75))])
+    robot = CellRobot(cell, speed=1.0, seed=3)
+    look(robot)
+    assert "ghost" not in robot.knowledge.ids()  # the cameras do not see into trolleys
+    steps = [robot.approach("c"), robot.grasp(), robot.transfer("trolley4/2"), robot.release()]
+    assert all(s.ok for s in steps), [s.reason for s in steps]
+    assert robot.felt >= 1  # stopped above the ghost, out again, another spot
+    assert any(k.startswith("felt/") for k in robot.knowledge.placed)
+    assert cell.in_compartment("c", "trolley4/2")
+    assert cell.box_pose("c")[0][2] - 0.11 < 0.56  # on the compartment's floor
+    assert cell.moved_boxes(exclude=["c"]) == []
+    cell.close()

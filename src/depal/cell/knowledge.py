@@ -130,6 +130,8 @@ class Knowledge:
         self.labels: dict[str, np.ndarray] = {}
         """Per case, the world normal of the face vision saw its label on (not decoded)."""
         self.placed: dict[str, Believed] = {}
+        self.felt = 0
+        """Obstacles felt in compartments so far (each a placed entry ``felt/<n>``)."""
         self.held: HeldBelief | None = None
         self.columns: list[Believed] = []
         self.observations = 0
@@ -423,6 +425,20 @@ class Knowledge:
         if self.held is not None:
             self.heights.pop(self.held.box.id, None)
         self.held = None
+
+    def feel(self, under: np.ndarray, floor_z: float) -> str:
+        """The force guard stopped a case going down into a compartment: something stands
+        under its footprint (``under``, its corners) up to their lowest point, above the
+        floor at ``floor_z``, wherever the cell believed the cases it placed there. It is
+        an obstacle until the trolley leaves (a placed entry: :meth:`forget` takes it)."""
+        lo, hi = under.min(axis=0), under.max(axis=0)
+        top = float(lo[2])
+        size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]), max(top - floor_z, 0.01))
+        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, top - size[2] / 2])
+        felt = f"felt/{self.felt}"
+        self.felt += 1
+        self.placed[felt] = Believed(size, Pose(np.eye(3), centre))
+        return felt
 
     def forget(self, box_ids: Iterable[str]) -> None:
         """Cases that left the cell (a trolley exchanged)."""

@@ -16,8 +16,7 @@ from matplotlib.path import Path as PolygonPath
 from depal.cell.box_fit import hull
 from depal.cell.camera import Camera, RGBDFrame
 from depal.cell.frames import rot_z
-from depal.cell.world import label_patch
-from depal.selection.cases import Box
+from depal.selection.cases import Box, label_patch
 
 if TYPE_CHECKING:
     from depal.cell.world import Cell

@@ -86,6 +86,12 @@ class CellRobot:
     """The vacuum valve opens this far (m) before the pad touches."""
     CREEP_M = 0.03
     """How far (m) the pad feels on along its approach when it found no face to seal on."""
+    LET_GO_SHORT_M = 0.03
+    """A case stopped by the force guard this far (m) or more short of its spot in an open
+    compartment is not let go there (it would fall into what stopped it): it comes out
+    again and goes to another spot."""
+    FELT_RETRIES = 2
+    """How often a transfer comes out again and tries another spot."""
 
     def __init__(
         self,
@@ -143,6 +149,8 @@ class CellRobot:
         """How often the pad felt on along its approach for a face to seal on."""
         self.levelled = 0
         """How many cases lying tilted were taken along their top and turned level."""
+        self.felt = 0
+        """How often an insert was stopped short of its spot and came out again."""
         self.dropped_at: np.ndarray | None = None
         """Where the held case was (its centre, as the encoders put it) when it last fell."""
 
@@ -731,45 +739,63 @@ class CellRobot:
         comp = self.cell.compartments.get(compartment)
         if comp is None:
             return report.fail(f"no compartment {compartment}")
-        self._sync()
-        believed = self.knowledge.held_at(self.tcp_now())
-        size = np.array(believed.size)
-        tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
-        options = self.placing.options(held.mode, tcp_to_box, believed.pose, size, comp,
-                                      held.box)
         fitted = False
-        for option in options:
-            if option is None:  # a spot exists: the case fits, the arm may not get there
+        for _attempt in range(1 + self.FELT_RETRIES):
+            self._sync()
+            believed = self.knowledge.held_at(self.tcp_now())
+            tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
+            options = self.placing.options(held.mode, tcp_to_box, believed.pose,
+                                          np.array(believed.size), comp, held.box)
+            felt = False
+            for option in options:
                 fitted = True
-                continue
-            fitted = True
-            q_pre, line = option
-            if drop_at is not None:
-                yield from self._move(report, q_pre, stop_fraction=drop_at,
-                                      phase="transfer")
-                if report.ok:
-                    yield from self._drop(report)
-                    return report
-            else:
-                yield from self._move(report, q_pre, phase="transfer")
-            if report.dropped:
-                return report  # it slipped on the way
-            if not report.ok:
-                report.ok, report.reason = True, None
-                continue
-            # the way in was checked free at the planner's resolution and the case
-            # follows the pad: only its last centimetres, where it comes to what it will
-            # stand on or against, are slow
-            yield from self._drive(report, self._fine(line, TCP_FRAMES[held.mode], "end"),
-                                   physics=True, phase="insert", guard=True)
-            if not report.ok:
-                # it pushes on what is in the compartment: it is let go where it stopped,
-                # and the arm backs out the way it came
-                report.ok, report.reason = True, None
-                line = self._line_to_here(line)
-            self._insert = (line, TCP_FRAMES[held.mode])
-            self._last_line = line
-            return report
+                if option is None:  # a spot exists: the case fits, the arm may not get there
+                    continue
+                q_pre, line = option
+                if drop_at is not None:
+                    yield from self._move(report, q_pre, stop_fraction=drop_at,
+                                          phase="transfer")
+                    if report.ok:
+                        yield from self._drop(report)
+                        return report
+                else:
+                    yield from self._move(report, q_pre, phase="transfer")
+                if report.dropped:
+                    return report  # it slipped on the way
+                if not report.ok:
+                    report.ok, report.reason = True, None
+                    continue
+                # the way in was checked free at the planner's resolution and the case
+                # follows the pad: only its last centimetres, where it comes to what it will
+                # stand on or against, are slow
+                frame = TCP_FRAMES[held.mode]
+                yield from self._drive(report, self._fine(line, frame, "end"),
+                                       physics=True, phase="insert", guard=True)
+                if not report.ok:
+                    report.ok, report.reason = True, None
+                    line = self._line_to_here(line)
+                    short = float(np.linalg.norm(self.kr60.fk(option[1][-1], frame).translation
+                                                 - self.tcp_now().translation))
+                    if short > self.LET_GO_SHORT_M and comp.open_top:
+                        # stopped well above its spot: something the cell did not know of
+                        # stands there (a case it placed that moved). Out again the way it
+                        # came, and another spot with that obstacle known
+                        self.knowledge.feel(self.knowledge.held_at(self.tcp_now()).corners(),
+                                            comp.center[2] - comp.size[2] / 2)
+                        self.felt += 1
+                        yield from self._drive(report, self._fine(line[::-1], frame, "start"),
+                                               physics=True, phase="insert", guard=True)
+                        if not report.ok:
+                            return report
+                        felt = True
+                        break
+                    # it pushes on what is in the compartment by its last centimetres: it is
+                    # let go where it stopped, and the arm backs out the way it came
+                self._insert = (line, frame)
+                self._last_line = line
+                return report
+            if not felt:
+                break
         if not fitted:
             return report.fail(f"no room for the case in {compartment}")
         return report.fail(f"cannot place in {compartment}")

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
+from depal.cell import sleeping as bullet_sleep
 from depal.cell.bullet_client import BoundClient
 from depal.cell.frames import Pose
 from depal.cell.kinematics import TCP_FRAMES
@@ -25,7 +26,7 @@ from depal.cell.layout import CellLayout, Compartment, load_layout
 from depal.cell.planning import BodySpec
 from depal.cell.scene import build_static, link_boxes, load_robot
 from depal.cell.timing import Trajectory
-from depal.selection.cases import LABEL_FACES, Box, GraspMode, LabelFace
+from depal.selection.cases import LABEL_FACES, Box, GraspMode, LabelFace, label_patch
 from depal.selection.pallet import Pallet
 
 __all__ = [
@@ -42,9 +43,6 @@ TOOL_LINKS = frozenset(
 """The links of the gripper (in robots/kr60.urdf): what the payload carries besides the case."""
 
 
-LABEL_SIZE = (0.10, 0.07)
-"""Width and height of a barcode label (m), as on a supermarket case."""
-
 BOX_DENSITY = 200.0
 """kg/m³ assumed for a case without a weight (a packed cardboard case)."""
 
@@ -52,27 +50,13 @@ TORQUE_SIGMA_NM = 0.2
 """The wrist force-torque sensor's noise on each torque axis (N·m), at rest."""
 
 
-def label_patch(size: Sequence[float], axis: int) -> tuple[int, int, float, float]:
-    """Where a label sits on the face of a case of ``size`` normal to its axis ``axis``:
-    the face's up and across axes, and half the label's width and height (the label's
-    size, or 80 % of the face where that is smaller), centred on the face."""
-    half = np.asarray(size, dtype=float) / 2
-    up_axis = 2 if axis != 2 else 1
-    across_axis = next(a for a in range(3) if a not in (axis, up_axis))
-    return (up_axis, across_axis, min(LABEL_SIZE[0] / 2, 0.8 * float(half[across_axis])),
-            min(LABEL_SIZE[1] / 2, 0.8 * float(half[up_axis])))
-
-
 GUARD_BACK_STEPS = 10
 """Physics steps of its path the arm goes back when the force guard stops it."""
 
 SOLVER_ITERATIONS = 50
-"""Bullet's constraint-solver iterations per step (its default). Fewer step a 1 m load of 53
-cases faster (1.5 ms a step at 20, 2.0 at 30, 3.8 at 50), and standing idle for 10 s at
-most one case crept more than 1 cm at any of them; but they change what a load does when
-a case slides out from between its neighbours: over 20 full pallets, 787 (20) and 788
-(30) cases of 828 were stored against 807 and 819 (50), single pallets down to 19 of 38
-and 9 of 42."""
+"""Bullet's constraint-solver iterations per step (its default). 20 or 30 step a full load
+faster but change what it does when a case slides out from between its neighbours: they
+stored 787 and 788 cases of 828 on the 20 full pallets against 807 and 819."""
 
 
 @dataclass(slots=True)
@@ -109,10 +93,9 @@ class Cell:
     simulated, so physics is spent only on the cases. The same seed and the same calls
     give the same world (PyBullet is deterministic; ``rng`` is the only randomness).
 
-    Friction is Bullet's pyramid (two directions, each within μ N) unless ``cone_friction``:
-    a full load steps 1.6 × faster with it (1.7 ms a step against 2.7 for 53 cases at
-    rest), and a case at rest crept no more (2.0 mm in 3 s with the cone, 1.4 without).
-    It allows up to √2 μ N along a diagonal; the 20 full pallets stored as many cases.
+    Friction is Bullet's pyramid unless ``cone_friction`` (the pyramid steps a full load
+    1.6 × faster); with ``sleeping``, cases at rest away from the gripper are not stepped
+    (:mod:`depal.cell.sleeping`).
     """
 
     def __init__(
@@ -124,6 +107,7 @@ class Cell:
         time_step: float = 1.0 / 240.0,
         friction: float = 0.6,
         solver_iterations: int = SOLVER_ITERATIONS,
+        sleeping: bool = True,
         cone_friction: bool = False,
     ) -> None:
         self.layout = layout or load_layout()
@@ -139,6 +123,8 @@ class Cell:
         self.robot = load_robot(c, self.layout, self.static)
         self.joints = self.robot.joints
         self.links = self.robot.links
+        self.sleeping = sleeping
+        bullet_sleep.keep_awake(c, self.robot.body, self.links.values())
         self.tool_mass = float(sum(c.getDynamicsInfo(self.robot.body, idx)[0]
                                    for name, idx in self.links.items() if name in TOOL_LINKS))
         """The gripper's mass (kg): what the payload carries besides the case."""
@@ -184,7 +170,9 @@ class Cell:
             body = int(c.createMultiBody(mass, shape, vis, list(box.center),
                                          [0, 0, math.sin(half_yaw), math.cos(half_yaw)]))
             c.changeDynamics(body, -1, lateralFriction=self.friction, restitution=0.0,
-                             activationState=p.ACTIVATION_STATE_DISABLE_SLEEPING)
+                             activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING
+                             if self.sleeping else p.ACTIVATION_STATE_DISABLE_SLEEPING,
+                             sleepThreshold=bullet_sleep.SLEEP_MOTION)
             self.boxes[box.id] = body
             self.specs[box.id] = box
             self.labels[box.id] = box.label_face or LABEL_FACES[
@@ -201,6 +189,11 @@ class Cell:
         self.bc.removeBody(body)
         self.specs.pop(box_id)
         self._snapshot.pop(box_id, None)
+        self.wake()  # what rested on it feels it gone
+
+    def wake(self, box_ids: Iterable[str] | None = None) -> None:
+        """Wake the cases (all by default; see :mod:`depal.cell.sleeping`)."""
+        bullet_sleep.wake(self.bc, [self.boxes[b] for b in box_ids or list(self.boxes)])
 
     def box_pose(self, box_id: str) -> tuple[np.ndarray, np.ndarray]:
         pos, quat = self.bc.getBasePositionAndOrientation(self.boxes[box_id])
@@ -282,6 +275,7 @@ class Cell:
     def grip(self, body: int) -> None:
         """The pad takes ``body``: no pending :meth:`collide_when_apart` for it."""
         self._apart.pop(body, None)
+        bullet_sleep.wake(self.bc, [body])
 
     def _rejoin(self) -> None:
         c, robot = self.bc, self.robot.body
@@ -306,6 +300,13 @@ class Cell:
             if self.at_rest(lin, ang):
                 break
         return self.time - t0
+
+    def doze(self) -> None:
+        """Put the cases at rest away from the gripper to sleep (:mod:`depal.cell.sleeping`)."""
+        held = self.boxes.get(self.held.box) if self.held is not None else None
+        if self.sleeping:
+            bullet_sleep.doze(self.bc, [b for b in self.boxes.values() if b != held],
+                              self.link_pose("flange").translation)
 
     def at_rest(self, lin: float = 0.005, ang: float = 0.05) -> bool:
         """Whether every case but the held one is slower than ``lin`` m/s and ``ang`` rad/s."""
@@ -422,6 +423,8 @@ class Cell:
         n = max(1, math.ceil(dur / step - 1e-9))
         n_end = n if end_t >= dur else min(n, max(1, math.ceil(end_t / step - 1e-9)))
         per = n if math.isinf(slice_s) else max(1, round(slice_s / step))
+        if physics:
+            self.doze()
         k = 0
         while k < n_end:
             k1 = min(n_end, k + per)

@@ -7,10 +7,11 @@ that names the case and the field, which :mod:`depal.selection.pallet` reuses.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
+import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 from pydantic_core import PydanticCustomError
 
@@ -28,7 +29,8 @@ from depal.selection.limits import (
     safe_text,
 )
 
-__all__ = ["LABEL_FACES", "Box", "GraspMode", "LabelFace", "Request", "make_requests"]
+__all__ = ["LABEL_FACES", "LABEL_SIZE", "Box", "GraspMode", "LabelFace", "Request", "label_patch",
+           "make_requests"]
 
 
 def _printable(text: str) -> str:
@@ -59,6 +61,19 @@ Weight = Annotated[float, Field(gt=0, le=MAX_WEIGHT, allow_inf_nan=False)]
 Priority = Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)]
 LabelFace = Literal["+x", "-x", "+y", "-y", "+z"]
 LABEL_FACES: tuple[LabelFace, ...] = ("+x", "-x", "+y", "-y", "+z")
+
+LABEL_SIZE = (0.10, 0.07)
+"""Width and height of a barcode label (m), as on a supermarket case."""
+
+def label_patch(size: Sequence[float], axis: int) -> tuple[int, int, float, float]:
+    """Where a label sits on the face of a case of ``size`` normal to its axis ``axis``:
+    the face's up and across axes, and half the label's width and height (the label's
+    size, or 80 % of the face where that is smaller), centred on the face."""
+    half = np.asarray(size, dtype=float) / 2
+    up_axis = 2 if axis != 2 else 1
+    across_axis = next(a for a in range(3) if a not in (axis, up_axis))
+    return (up_axis, across_axis, min(LABEL_SIZE[0] / 2, 0.8 * float(half[across_axis])),
+            min(LABEL_SIZE[1] / 2, 0.8 * float(half[up_axis])))
 
 
 class GraspMode(StrEnum):
