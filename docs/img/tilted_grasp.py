@@ -3,7 +3,8 @@
     .venv/bin/python docs/img/tilted_grasp.py [--out docs/img/tilted_grasp.png]
 
 A 0.4 × 0.3 × 0.2 m case leans about 20° on a 12 cm case (the scene of
-``tests/depal/test_tilted.py``). Three frames from PyBullet's TinyRenderer (headless):
+``tests/depal/test_tilted.py``, built by
+``tests/depal/conftest.py``). Three frames from PyBullet's TinyRenderer (headless):
 as the cameras see it, with the pad on its measured top face, and lifted with the wrist
 turned down, the case hanging level.
 """
@@ -11,42 +12,26 @@ turned down, the case hanging level.
 from __future__ import annotations
 
 import argparse
-import math
+import sys
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from depal.cell.perception import Camera, VisionSystem, capture
 from depal.cell.robot import CellRobot
-from depal.cell.world import Cell
-from depal.selection.cases import Box
 
-
-def _leaning() -> Cell:
-    cell = Cell(seed=1)
-    cell.load_pallet([Box(id="low", size=(0.2, 0.5, 0.12), center=(1.35, 0.0, 0.06)),
-                      Box(id="lean", size=(0.4, 0.3, 0.2), center=(1.1, 0.0, 0.1))])
-    floor = float(cell.box_pose("low")[0][2]) - 0.06
-    th = math.radians(20.0)
-    turn = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0],
-                     [math.sin(th), 0.0, math.cos(th)]])
-    centre = np.array([0.92, 0.0, floor]) + turn @ np.array([0.2, 0.0, 0.1])
-    cell.bc.resetBasePositionAndOrientation(cell.boxes["lean"], centre.tolist(),
-                                            [0.0, -math.sin(th / 2), 0.0, math.cos(th / 2)])
-    cell.settle()
-    cell.snapshot()
-    return cell
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from tests.depal.conftest import leaning_cell  # the scene the test takes
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(Path(__file__).with_name("tilted_grasp.png")))
     args = parser.parse_args()
-    cell = _leaning()
+    cell = leaning_cell()
     robot = CellRobot(cell, seed=0)
     VisionSystem.for_cell(cell, seed=0).update(cell, robot.knowledge)
     camera = Camera(position=(1.15, -1.05, 1.1), target=(1.15, 0.0, 0.2), fov_deg=50.0,

@@ -29,6 +29,31 @@ def settled_cell(boxes: list[Box], seed: int = 1):
     return cell
 
 
+def leaning_cell():
+    """A 0.4 × 0.3 × 0.2 case lying on the pallet with one edge and on a 12 cm case with
+    its bottom: tilted about 20° (what tests/depal/test_tilted.py takes, and the scene of
+    docs/img/tilted_grasp.py)."""
+    import math
+
+    import numpy as np
+
+    from depal.cell import Cell
+
+    cell = Cell(seed=1)
+    cell.load_pallet([box("low", (1.25, -0.25, 0.0), (1.45, 0.25, 0.12)),
+                      box("lean", (0.9, -0.15, 0.0), (1.3, 0.15, 0.2))])
+    floor = float(cell.box_pose("low")[0][2]) - 0.06
+    t = math.radians(20.0)
+    turn = np.array([[math.cos(t), 0.0, -math.sin(t)], [0.0, 1.0, 0.0],
+                     [math.sin(t), 0.0, math.cos(t)]])
+    centre = np.array([0.92, 0.0, floor]) + turn @ np.array([0.2, 0.0, 0.1])
+    cell.bc.resetBasePositionAndOrientation(cell.boxes["lean"], centre.tolist(),
+                                            [0.0, -math.sin(t / 2), 0.0, math.cos(t / 2)])
+    cell.settle()
+    cell.snapshot()
+    return cell
+
+
 def look(robot, **options) -> None:
     """What the robot's skills know of the cases: what the cell's cameras see now."""
     from depal.cell.perception import VisionSystem

@@ -14,9 +14,8 @@ pytest.importorskip("ompl")
 
 from depal.cell.robot import CellRobot
 from depal.cell.tilted import tilted_top
-from depal.cell.world import Cell
 
-from .conftest import box, look
+from .conftest import leaning_cell, look
 
 
 def _turn_y(deg: float) -> np.ndarray:
@@ -53,25 +52,8 @@ def test_a_level_top_is_not_tilted() -> None:
     assert tilted_top(_case_points(3.0, np.random.default_rng(3))) is None
 
 
-def _leaning() -> Cell:
-    """A 0.4 × 0.3 × 0.2 case lying on the pallet with one edge and on a 12 cm case with
-    its bottom: tilted about 20°."""
-    cell = Cell(seed=1)
-    cell.load_pallet([box("low", (1.25, -0.25, 0.0), (1.45, 0.25, 0.12)),
-                      box("lean", (0.9, -0.15, 0.0), (1.3, 0.15, 0.2))])
-    floor = float(cell.box_pose("low")[0][2]) - 0.06
-    th = math.radians(20.0)
-    edge = np.array([0.92, 0.0, floor])
-    centre = edge + _turn_y(-20.0) @ np.array([0.2, 0.0, 0.1])
-    cell.bc.resetBasePositionAndOrientation(cell.boxes["lean"], centre.tolist(),
-                                            [0.0, -math.sin(th / 2), 0.0, math.cos(th / 2)])
-    cell.settle()
-    cell.snapshot()
-    return cell
-
-
 def test_a_case_lying_tilted_is_taken_by_its_face_turned_level_and_stored() -> None:
-    cell = _leaning()
+    cell = leaning_cell()
     tilt = cell.tilt("lean")
     assert 12.0 < tilt < 30.0  # beyond what the suction seals when it comes straight down
     robot = CellRobot(cell, seed=0)

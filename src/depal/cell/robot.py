@@ -746,7 +746,7 @@ class CellRobot:
             tcp_to_box = self.knowledge.held.tcp_to_box  # type: ignore[union-attr]
             options = self.placing.options(held.mode, tcp_to_box, believed.pose,
                                           np.array(believed.size), comp, held.box)
-            felt = False
+            came_out = False
             for option in options:
                 fitted = True
                 if option is None:  # a spot exists: the case fits, the arm may not get there
@@ -773,9 +773,9 @@ class CellRobot:
                                        physics=True, phase="insert", guard=True)
                 if not report.ok:
                     report.ok, report.reason = True, None
-                    line = self._line_to_here(line)
-                    short = float(np.linalg.norm(self.kr60.fk(option[1][-1], frame).translation
+                    short = float(np.linalg.norm(self.kr60.fk(line[-1], frame).translation
                                                  - self.tcp_now().translation))
+                    line = self._line_to_here(line)
                     if short > self.LET_GO_SHORT_M and comp.open_top:
                         # stopped well above its spot: something the cell did not know of
                         # stands there (a case it placed that moved). Out again the way it
@@ -787,14 +787,14 @@ class CellRobot:
                                                physics=True, phase="insert", guard=True)
                         if not report.ok:
                             return report
-                        felt = True
+                        came_out = True
                         break
                     # it pushes on what is in the compartment by its last centimetres: it is
                     # let go where it stopped, and the arm backs out the way it came
                 self._insert = (line, frame)
                 self._last_line = line
                 return report
-            if not felt:
+            if not came_out:
                 break
         if not fitted:
             return report.fail(f"no room for the case in {compartment}")

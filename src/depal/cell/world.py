@@ -193,7 +193,8 @@ class Cell:
 
     def wake(self, box_ids: Iterable[str] | None = None) -> None:
         """Wake the cases (all by default; see :mod:`depal.cell.sleeping`)."""
-        bullet_sleep.wake(self.bc, [self.boxes[b] for b in box_ids or list(self.boxes)])
+        ids = self.boxes if box_ids is None else box_ids
+        bullet_sleep.wake(self.bc, [self.boxes[b] for b in ids])
 
     def box_pose(self, box_id: str) -> tuple[np.ndarray, np.ndarray]:
         pos, quat = self.bc.getBasePositionAndOrientation(self.boxes[box_id])
@@ -303,8 +304,8 @@ class Cell:
 
     def doze(self) -> None:
         """Put the cases at rest away from the gripper to sleep (:mod:`depal.cell.sleeping`)."""
-        held = self.boxes.get(self.held.box) if self.held is not None else None
         if self.sleeping:
+            held = self.boxes.get(self.held.box) if self.held is not None else None
             bullet_sleep.doze(self.bc, [b for b in self.boxes.values() if b != held],
                               self.link_pose("flange").translation)
 
