@@ -559,10 +559,16 @@ class CellRobot:
                 lines = straight_chain(self.kr60, self.scene, q, frame, slides, ignore,
                                        escape=frozenset(b for b, _ in over))
         else:
-            ignore = self.scene.held_contacts(q)
+            # a case over this one's edge by a sliver (under 2 cm of its footprint, seen
+            # from above: within what vision makes of an edge) is not in the way, however
+            # close: it slides past it (seed 5's b2, under a 4 mm sliver of a case 1.6 cm
+            # over its top, was left after nine tries); more overlap may rest on it
+            corners = self._corners(box_id)
+            ignore = self.scene.held_contacts(q) | self.scene.box_bodies(
+                self.knowledge.beside(box_id, corners, overlap=0.02))
             # off the support, then out of the row: its whole depth and 5 cm more, so that
             # nothing overhanging is in the way; less when the arm cannot fold that far
-            depth = float(np.ptp(self._corners(box_id) @ sol.target.approach))
+            depth = float(np.ptp(corners @ sol.target.approach))
             up = np.array([0.0, 0.0, 0.015])
             pulls = [depth + 0.05, 0.2, 0.12] if lift is None else [lift]
             # out of the row, then up where that is free: a case pulled from under an
