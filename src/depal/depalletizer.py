@@ -438,8 +438,8 @@ class Depalletizer:
                 self.report_for_operator(world, lost, "let go where it was held (no way back "
                                          "to the pallet), out of the camera's view")
             result = self._select(world)
-            if result.selected is not None and self._arm_in_the_way(result.selected):
-                # the arm hides part of the chosen case: look again from out of its way
+            if result.selected is not None and self._arm_in_the_way():
+                # the arm hides part of a case: look again from out of its way
                 yield from backend.skill(None, robot.clear_view_steps(self._hides))
                 self.perceive(world)
                 result = self._select(world)
@@ -511,10 +511,14 @@ class Depalletizer:
             self.report_for_operator(world, box, f"could not be put back ({why}); let go "
                                      f"outside {fallback}")
 
-    def _arm_in_the_way(self, box: str) -> bool:
+    def _arm_in_the_way(self) -> bool:
+        """Whether the arm hides part of a case in the last frame: not only the chosen one.
+        A case seen in part may be believed off what it stands on (seed 19's b21, its
+        manifest footprint laid over the corner the arm left in view, 13 cm off), and G
+        would let that be lifted from under it."""
         per = self.perception
-        view = per.views.get(box) if per is not None else None
-        return view is not None and view.by_arm and not self._at_home()
+        return (per is not None and any(v.by_arm for v in per.views.values())
+                and not self._at_home())
 
     # -- the sensor ------------------------------------------------------------------------
 

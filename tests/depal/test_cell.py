@@ -243,7 +243,9 @@ def test_a_case_with_a_corner_under_a_trolley_shelf_slides_out_before_it_rises()
     cell.close()
 
 
-def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
+def _over_the_pallet():
+    """SMALL seen from home, then the arm over it (c approached, backed off): the cell,
+    the robot, the cameras and whether solids stand between them and a case seen."""
     from depal.cell.label_reading import box_corners
 
     cell = _cell(SMALL)
@@ -255,7 +257,12 @@ def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
     def hides(parts: list[np.ndarray]) -> bool:
         return any(cam.blocks_view(parts, regions) for cam in vision.cameras)
 
-    assert robot.approach("c").ok and robot.back_off().ok  # over the pallet
+    assert robot.approach("c").ok and robot.back_off().ok
+    return cell, robot, vision, hides
+
+
+def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
+    cell, robot, vision, hides = _over_the_pallet()
     assert hides(cell.arm_parts())
     q_now, home = cell.arm(), np.asarray(cell.layout.home)
     q = robot.clear_view_pose(hides)
@@ -267,6 +274,38 @@ def test_the_arm_steps_out_of_the_cameras_way_nearby_not_home() -> None:
     assert not hides(cell.arm_parts())  # the view the cell gets now is whole
     assert not any(v.by_arm for v in vision.update(cell, robot.knowledge).views.values())
     assert cell.moved_boxes() == []
+
+
+def test_a_case_seen_inside_the_arm_does_not_keep_it_from_stepping_out_of_the_way() -> None:
+    # a frame taken with the arm over the load may show a case where the arm stands, fitted
+    # around it (seed 17's b20, 8 cm into the arm's base link): every later plan failed
+    # "stuck in collision", and the rest of the pallet was reported unseen
+    cell, robot, _, hides = _over_the_pallet()
+    # the ghost around the first link's box (which only A1 turns): no small step of the
+    # joints gets the arm out of it
+    first = robot.scene.arm_parts(cell.arm())[1]
+    lo, hi = first.min(axis=0), first.max(axis=0)
+    robot.knowledge.pallet["ghost"] = box("ghost", tuple(lo + 0.05), tuple(hi - 0.05))
+    robot._sync()
+    assert robot.scene.in_collision(cell.arm())
+    assert robot.clear_view(hides).ok
+    assert not hides(cell.arm_parts())
+    cell.close()
+
+
+def test_a_case_the_arm_hides_whole_from_the_main_camera_is_seen_behind_the_arm() -> None:
+    from depal.cell.camera import capture
+
+    cell = _cell(SMALL)
+    robot = CellRobot(cell, speed=1.0, seed=3)
+    look(robot)
+    vision = VisionSystem.for_cell(cell)
+    assert robot.approach("c").ok  # the pad on c: the arm over all of it in the main camera
+    main, other = (capture(cell, cam).segmentation == cell.boxes["c"] for cam in vision.cameras)
+    assert not main.any() and other.any()
+    view = vision.update(cell, robot.knowledge).views["c"]
+    assert view.by_arm  # what the other camera sees of it lies behind the arm
+    cell.close()
 
 
 def test_a_case_dropped_on_the_way_is_reported_over_what_it_fell() -> None:

@@ -347,3 +347,27 @@ def test_a_case_thrown_off_the_pallet_out_of_view_is_reported_for_an_operator():
                               f"({x:.2f}, {y:.2f}, {z:.2f}): fallen off the pallet, or "
                               "hidden; for an operator")
     assert [(n["kind"], n["box"]) for n in notices] == [("operator", top.id)]
+
+
+def test_the_cell_looks_again_when_the_arm_hides_part_of_any_case_not_only_the_chosen():
+    # a case seen in part may be believed off what it stands on (seed 19's b21, its
+    # manifest footprint laid over the corner the arm left in view, came to be believed
+    # 13 cm off b12, and b12 was lifted from under it): before a case is chosen from a
+    # frame, the arm must hide none of them, in any camera
+    boxes = [box("near", (1.0, -0.75, 0.0), (1.3, -0.45, 0.25)),
+             box("far", (1.3, 0.45, 0.0), (1.6, 0.75, 0.4)),
+             box("mid", (1.4, -0.15, 0.0), (1.7, 0.15, 0.2))]
+    with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None) as job:
+        world, robot, loop = job.executive.world, job.robot, job.loop
+        loop.perceive(world)
+        assert not loop._arm_in_the_way()  # at home
+        assert robot.approach("near").ok and robot.back_off().ok  # the arm over "near"
+        world.set("near", "given_up", "scripted")  # it stays in G, but is not chosen
+        per = loop.perceive(world)
+        chosen = loop._select(world).selected
+        assert per.views["near"].by_arm and chosen is not None and chosen != "near"
+        assert not per.views[chosen].by_arm
+        assert loop._arm_in_the_way()
+        assert robot.clear_view(loop._hides).ok
+        per = loop.perceive(world)
+        assert not loop._arm_in_the_way() and not per.views["near"].by_arm

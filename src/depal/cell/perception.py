@@ -86,7 +86,8 @@ class BoxView:
     """Sides of the perceived footprint (−x, +x, −y, +y of the case) the image did not
     show whole: there the case may reach further."""
     by_arm: bool = False
-    """The arm stands in front of part of it: look again from out of the arm's way."""
+    """The arm stands in front of part of it in the main camera (or of all of it, what the
+    others see of it behind the arm there): look again from out of the arm's way."""
     tilt_deg: float | None = None
     """:func:`~depal.cell.box_fit.face_tilt` of its points, when asked for (else None)."""
     tilted: TiltedTop | None = None
@@ -349,6 +350,10 @@ class VisionSystem:
             vs, us = every[0][valid], every[1][valid]
             pts = cam.unproject_depth(us.astype(float), vs.astype(float), frame.depth[vs, us])
             looks.append(_Look(cam, frame, pts, every, (vs, us)))
+        if not by_arm and len(looks) > 1:
+            # the arm over all of it in the main camera: what the others see of it lies
+            # behind the arm there (seed 19's b21, just put back, believed 13 cm off)
+            by_arm = any(_behind(looks[0].camera, arm, look.points) for look in looks[1:])
         seg = _Segment(box_id, looks, None, by_arm)
         pts = seg.points
         if len(pts) == 0 or not self._over_pallet(pts):
@@ -612,6 +617,17 @@ def _stand_on(boxes: list[Box], keep: set[str]) -> list[Box]:
                     "center": (b.center[0], b.center[1], (top + bottom) / 2)})
         out.append(b)
     return out
+
+
+def _behind(camera: Camera, arm: np.ndarray, points: np.ndarray) -> bool:
+    """Whether any of ``points`` (some 500 of them) falls on ``arm`` (a mask of
+    ``camera``'s image): seen by another camera, hidden from this one by the arm."""
+    if len(points) == 0:
+        return False
+    uv, front = camera.project(points[:: max(1, len(points) // 500)])
+    u, v = np.rint(uv[:, 0]).astype(int), np.rint(uv[:, 1]).astype(int)
+    inside = front & (u >= 0) & (u < arm.shape[1]) & (v >= 0) & (v < arm.shape[0])
+    return bool(np.any(arm[v[inside], u[inside]]))
 
 
 def _hidden_sides(fit: BoxFit | None, box: Box | None) -> tuple[bool, bool, bool, bool]:

@@ -92,6 +92,9 @@ class CellRobot:
     again and goes to another spot."""
     FELT_RETRIES = 2
     """How often a transfer comes out again and tries another spot."""
+    SEEN_IN_ARM_M = 0.02
+    """A case believed this far (m) or more inside the arm, as the arm stands, was seen
+    wrong (around the arm): stepping out of the cameras' way ignores it."""
 
     def __init__(
         self,
@@ -408,13 +411,20 @@ class CellRobot:
         """Out of the cameras' way, to :meth:`clear_view_pose` (home when none is free or
         the way there is not)."""
         report = MotionReport(True)
+        # the frame the arm spoiled may show a case where the arm stands, seen around it
+        # (seed 17's b20, 8 cm into the arm's base link): deeper than the pad ever presses
+        # into a case, it is not there, and no escape from it is needed
+        self._sync()
+        cases = self.scene.box_bodies(self.scene.box_ids())
+        seen_in_arm = frozenset(b for _, b, depth in self.scene.contacts(self.cell.arm())
+                                if b in cases and depth < -self.SEEN_IN_ARM_M)
         q = self.clear_view_pose(hides)
         if q is not None:
-            yield from self._move(report, q)
+            yield from self._move(report, q, ignore=seen_in_arm)
             if report.ok:
                 return report
             report.ok, report.reason = True, None
-        yield from self._move(report, self.cell.layout.home)
+        yield from self._move(report, self.cell.layout.home, ignore=seen_in_arm)
         return report
 
     def clear_view(self, hides: Callable[[list[np.ndarray]], bool]) -> MotionReport:
