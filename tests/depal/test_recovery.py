@@ -133,6 +133,26 @@ def test_a_put_back_onto_a_case_that_moved_under_it_stops_at_the_force_guard() -
     assert not robot.scene.in_collision(cell.arm())
 
 
+def test_a_put_back_stopped_well_above_where_the_case_was_taken_keeps_it_held() -> None:
+    # as above, but the caller may send the case elsewhere (``let_go=False``): stopped
+    # 12 cm up, it is not let go there (seed 12's b24, stopped 30 cm up on a neighbour,
+    # fell off the pallet); the depalletizer takes it to the exception location
+    from depal.cell.motion import complete
+
+    cell, robot = _on_top_of_a()
+    assert robot.grasp(lift=0.3).ok
+    cell.load_pallet([box("b", (1.0, -0.2, 0.0), (1.3, 0.2, 0.12))])
+    cell.settle()
+    b_before = cell.box_pose("b")[0]
+    report = complete(robot.put_back_steps(let_go=False))
+    assert not report.ok and "above where it was taken" in str(report.reason)
+    assert cell.held is not None and cell.held.box == "a"
+    assert [what for _, what, _ in robot.trips] == ["b"]
+    cell.settle()
+    assert np.linalg.norm(cell.box_pose("b")[0] - b_before) < 0.02
+    assert cell.box_pose("a")[0][2] > 0.12 + 0.125  # still held, over "b"
+
+
 def test_a_put_back_from_the_lifts_end_lowers_the_case_the_way_it_came() -> None:
     # "a" lifted, and its store cannot go on before the arm moves; the cell believes a
     # neighbour where the held case is (a case dragged up with it, seen before the lift):

@@ -92,6 +92,9 @@ class CellRobot:
     again and goes to another spot."""
     FELT_RETRIES = 2
     """How often a transfer comes out again and tries another spot."""
+    PUT_BACK_SHORT_M = 0.05
+    """A put-back stopped by the force guard this far (m) or more above where the case was
+    taken (its way back the lift reversed) is not let go there: it would fall."""
     SEEN_IN_ARM_M = 0.02
     """A case believed this far (m) or more inside the arm, as the arm stands, was seen
     wrong (around the arm): stepping out of the cameras' way ignores it."""
@@ -900,6 +903,7 @@ class CellRobot:
             # else the arm is where the lift ended (what followed it stopped before moving):
             # the way back is the lift reversed, with no plan (nor an escape: the case held
             # may seem to be inside the cases it lifted, which the camera saw before)
+            onto = False
             if not report.ok and (down := self._down_onto(lines[-1][-1], took.frame)) is not None:
                 # the load changed while the case was away (what the camera saw since
                 # says its way back is taken): come down onto it from above, and let the
@@ -907,13 +911,23 @@ class CellRobot:
                 report.ok, report.reason = True, None
                 yield from self._move(report, down[0], phase="put_back")
                 lines.append(down[::-1])
+                onto = True
             if report.ok:
+                grasped = self.kr60.fk(took.lines[0][0], took.frame).translation
                 for line in reversed(lines):
                     yield from self._drive(report, self._fine(line[::-1], took.frame, "all"),
                                            physics=True, phase="put_back", guard=True)
-                    if not report.ok:  # it rests on something already: let go there
-                        report.ok, report.reason = True, None
-                        break
+                    if report.ok:
+                        continue
+                    high = float(self.tcp_now().translation[2] - grasped[2])
+                    if not let_go and not onto and high >= self.PUT_BACK_SHORT_M:
+                        # stopped on something in its way down, well above where it was
+                        # taken: let go, it would fall (seed 12's b24, 30 cm up on b21,
+                        # off the pallet); held, it goes elsewhere (the caller decides)
+                        return report.fail(f"stopped {high * 100:.0f} cm above where it "
+                                           f"was taken ({report.reason})")
+                    report.ok, report.reason = True, None  # it rests on something: there
+                    break
                 self._took = None
                 self._let_go_here(onto_pallet=True)
                 suction.release(self.cell)
@@ -925,7 +939,6 @@ class CellRobot:
                 # from where the case came to rest, which is higher than where it was
                 # taken when it stopped on something (a straight line to the pre-grasp
                 # would then drive the pad down through the case)
-                grasped = self.kr60.fk(took.lines[0][0], took.frame).translation
                 off = took.pregrasp.translation - grasped
                 here = self.kr60.fk(self.cell.arm(), took.frame)
                 back = self.kr60.cartesian_path(self.cell.arm(), took.frame,
