@@ -96,39 +96,37 @@ def test_a_case_under_a_given_up_case_is_never_lifted():
     assert summary.collapses == 0
 
 
-def test_a_case_whose_top_is_covered_is_taken_from_the_side():
-    # "bridge" rests on "left" and "right" and cannot be taken (scripted); "mid" stands
-    # under it, its top covered, its front free
-    boxes = [box("left", (1.0, -0.45, 0.0), (1.4, -0.15, 0.32)),
-             box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.32)),
+def _mid_under_a_bridge(beside: list) -> tuple:
+    """"bridge" on "left" and what stands right of "mid" (``beside``), given up
+    (scripted); "mid" under it, its top covered, its front free, labels toward the robot
+    (vision reads mid's: under its pad, no reader could). The run's summary, and where
+    mid ended."""
+    boxes = [box("left", (1.0, -0.45, 0.0), (1.4, -0.15, 0.32)), *beside,
              box("mid", (0.9, -0.12, 0.0), (1.15, 0.12, 0.2)),
              box("bridge", (1.0, -0.36, 0.32), (1.4, 0.36, 0.47))]
-    # labels toward the robot: vision reads mid's (under its pad, no reader could)
     boxes = [b.model_copy(update={"barcode": SPAGHETTI, "label_face": "-x"}) for b in boxes]
     with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None) as job:
         job.executive.world.set("bridge", "given_up", "scripted: no face a pad can hold")
         summary = job.run()
-        assert job.cell.compartment_of("mid") == "trolley1/2"
+        return summary, job.cell.compartment_of("mid")
+
+
+def test_a_case_whose_top_is_covered_is_taken_from_the_side():
+    summary, mid_in = _mid_under_a_bridge([box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.32))])
+    assert mid_in == "trolley1/2"
     assert [(r.id, r.grasp) for r in summary.per_box] == [("mid", "horizontal")]
     assert sorted(dict(summary.failed)) == ["bridge", "left", "right"]
     assert summary.collapses == 0
 
 
 def test_a_case_taken_from_the_side_comes_out_under_a_neighbour_overhanging_it_closely():
-    # as test_a_case_whose_top_is_covered_is_taken_from_the_side, but "shim" (on "right")
-    # overhangs mid's edge by 5 mm, 15 mm over its top (seen overlapping it by 1.6 cm):
-    # raised off the pallet, mid is as close to it as the planner's margin; it slides past
-    # it (seed 5's b2 was left after nine lifts blocked that way)
-    boxes = [box("left", (1.0, -0.45, 0.0), (1.4, -0.15, 0.32)),
-             box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.215)),
-             box("shim", (1.0, 0.115, 0.215), (1.4, 0.45, 0.32)),
-             box("mid", (0.9, -0.12, 0.0), (1.15, 0.12, 0.2)),
-             box("bridge", (1.0, -0.36, 0.32), (1.4, 0.36, 0.47))]
-    boxes = [b.model_copy(update={"barcode": SPAGHETTI, "label_face": "-x"}) for b in boxes]
-    with DepalletizingRun(RunConfig(pallet=Pallet(boxes=boxes)), warn=lambda _t: None) as job:
-        job.executive.world.set("bridge", "given_up", "scripted: no face a pad can hold")
-        summary = job.run()
-        assert job.cell.compartment_of("mid") == "trolley1/2"
+    # "shim" (on "right") overhangs mid's edge by 5 mm, 15 mm over its top (seen
+    # overlapping it by 1.6 cm): raised off the pallet, mid is as close to it as the
+    # planner's margin; it slides past it (seed 5's b2 was left after nine lifts blocked
+    # that way)
+    summary, mid_in = _mid_under_a_bridge([box("right", (1.0, 0.15, 0.0), (1.4, 0.45, 0.215)),
+                                           box("shim", (1.0, 0.115, 0.215), (1.4, 0.45, 0.32))])
+    assert mid_in == "trolley1/2"
     assert [(r.id, r.grasp) for r in summary.per_box] == [("mid", "horizontal")]
     assert summary.collapses == 0
 
